@@ -1,0 +1,1 @@
+//! cinedome-sim.

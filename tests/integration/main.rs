@@ -1,0 +1,1 @@
+//! Workspace integration tests: real Zenoh sessions and MAVLink over UDP on loopback.
