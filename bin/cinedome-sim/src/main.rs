@@ -2,6 +2,8 @@
 //!
 //! Thin clap front end: every subcommand's work lives in a library crate.
 
+#![allow(clippy::print_stdout)] // a CLI prints its results
+
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
@@ -14,15 +16,16 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// One evaluation of the coverage math: cells, masses, centroids, dc/dt, cost (JSON out).
-    Cells(cells::CellsArgs),
+    /// Print the version and exit (placeholder until the first real subcommand lands).
+    Version,
 }
-
-mod cells;
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Cells(args) => cells::run(&args),
+        Command::Version => {
+            println!("{}", env!("CARGO_PKG_VERSION"));
+            Ok(())
+        }
     }
 }
