@@ -1,1 +1,26 @@
-//! cinedome-coverage.
+//! Coverage control on a hemisphere: the math of cinedome.
+//!
+//! Implements sections II–III of *Interactive Multi-Robot Aerial Cinematography Through
+//! Hemispherical Manifold Coverage* (equation numbers cited throughout). Pure and
+//! deterministic: no I/O, no async, no clock — time is an argument.
+//!
+//! # Layout
+//! * [`geometry`]: the dome, projection, geodesic distance (eq 8), spherical coordinates.
+//! * [`cell`]: the geodesic Voronoi cell of one agent (eq 2), its arcs and neighbours.
+//! * [`density`]: φ(q, t) and ∂φ/∂t: Gaussian hot spots (eqs 28–29), floor, uniform.
+//!
+//! # Example
+//! ```
+//! use cinedome_coverage::{geometry::{Hemisphere, Vec3}, cell::GeodesicCell};
+//! let dome = Hemisphere::new(Vec3::zeros(), 5.0)?;
+//! let cell = GeodesicCell::build(&dome, 0, &Vec3::new(0.0, 0.0, 5.0), &[])?;
+//! assert!((cell.area(&dome) - 2.0 * std::f64::consts::PI * 25.0).abs() < 1e-9);
+//! # Ok::<(), cinedome_coverage::CoverageError>(())
+//! ```
+
+pub mod cell;
+pub mod density;
+pub mod error;
+pub mod geometry;
+
+pub use error::CoverageError;

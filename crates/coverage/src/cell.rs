@@ -1,0 +1,421 @@
+//! The geodesic Voronoi cell of one agent on the dome (eq 2), clipped to the upper
+//! hemisphere.
+//!
+//! On a sphere the geodesic bisector of two sites is a great circle, so
+//! V_i = S ∩ ⋂_j {q : ⟨q − o, u_i − u_j⟩ ≥ 0} ∩ {q : q_z ≥ o_z}
+//! is a spherically convex polygon bounded by great-circle arcs. We build it by
+//! Sutherland–Hodgman clipping on the unit sphere: start from the upper hemisphere
+//! (four 90° arcs of the equator) and clip by each candidate's bisector half-space,
+//! nearest candidates first. Every arc remembers what bounds it (a neighbour's bisector
+//! or the equator); arcs are kept shorter than 120° so that each is a unique minor arc.
+//!
+//! The cell is complete once no other agent can cut it: an agent j cuts V_i only if
+//! ∠(u_i, u_j) < 2·R_i where R_i is the largest angle from u_i to a vertex
+//! ([`GeodesicCell::security_angle`]). The swarm path uses this to stop searching.
+
+use serde::Serialize;
+
+use crate::error::CoverageError;
+use crate::geometry::{Hemisphere, Vec3, angle_between};
+
+/// What bounds one arc of a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+pub enum Boundary {
+    /// The bisector with this neighbour (a Delaunay neighbour).
+    Neighbour(u32),
+    /// The dome's equator (z = o_z).
+    Equator,
+}
+
+/// A neighbour of the cell: its id and unit direction u_j.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellNeighbour {
+    pub id: u32,
+    pub unit: Vec3,
+    /// ‖u_i − u_j‖: the factor 1/‖u_{op_j} − u_{op_i}‖ of eqs 25–26.
+    pub chord: f64,
+}
+
+/// One great-circle arc of the boundary, from `start` to `end` (unit vectors),
+/// counter-clockwise around the cell seen from outside the sphere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellArc {
+    pub start: Vec3,
+    pub end: Vec3,
+    pub boundary: Boundary,
+    /// Unit normal of the arc's great-circle plane, pointing into the cell.
+    pub inward_normal: Vec3,
+}
+
+impl CellArc {
+    /// Angle subtended by the arc (radians, in (0, 2π/3]).
+    pub fn angle(&self) -> f64 {
+        angle_between(&self.start, &self.end)
+    }
+}
+
+/// The geodesic Voronoi cell of one agent, on the unit sphere of the dome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeodesicCell {
+    agent: u32,
+    site: Vec3,
+    vertices: Vec<Vec3>,
+    boundaries: Vec<Boundary>,
+    normals: Vec<Vec3>,
+    neighbours: Vec<CellNeighbour>,
+}
+
+/// Longest arc kept (radians): longer new arcs get intermediate vertices.
+const MAX_ARC: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+/// Classification tolerance of a vertex against a clipping plane (unit sphere).
+const PLANE_EPS: f64 = 1e-14;
+/// Vertices closer than this (unit sphere) are merged.
+const MERGE_EPS: f64 = 1e-12;
+/// Sites closer than this (chord, unit sphere) are coincident.
+pub(crate) const COINCIDENT_EPS: f64 = 1e-10;
+
+impl GeodesicCell {
+    /// The cell of `agent` at world position `position`, from candidate neighbours'
+    /// world positions (from the agent's own point of view: its cell only).
+    ///
+    /// Candidates that do not bound the cell are ignored; candidates at the same id as
+    /// the agent are skipped. Errors for non-finite input, the dome centre, positions
+    /// below the equator and coincident agents.
+    pub fn build(
+        dome: &Hemisphere,
+        agent: u32,
+        position: &Vec3,
+        candidates: &[(u32, Vec3)],
+    ) -> Result<Self, CoverageError> {
+        let site = dome.agent_direction(agent, position)?;
+        let mut units = Vec::with_capacity(candidates.len());
+        for (id, x) in candidates {
+            if *id == agent {
+                continue;
+            }
+            units.push((*id, dome.agent_direction(*id, x)?));
+        }
+        Self::from_units(agent, site, &mut units)
+    }
+
+    /// The cell from unit directions; sorts `candidates` nearest first.
+    pub(crate) fn from_units(
+        agent: u32,
+        site: Vec3,
+        candidates: &mut [(u32, Vec3)],
+    ) -> Result<Self, CoverageError> {
+        candidates
+            .sort_by(|a, b| (a.1 - site).norm_squared().total_cmp(&(b.1 - site).norm_squared()));
+        let mut cell = Self::hemisphere(agent, site);
+        for &(id, unit) in candidates.iter() {
+            cell.clip(id, unit)?;
+        }
+        Ok(cell)
+    }
+
+    /// The whole upper hemisphere as the cell of `site` (no neighbours yet).
+    pub(crate) fn hemisphere(agent: u32, site: Vec3) -> Self {
+        let vertices = vec![Vec3::x(), Vec3::y(), -Vec3::x(), -Vec3::y()];
+        GeodesicCell {
+            agent,
+            site,
+            vertices,
+            boundaries: vec![Boundary::Equator; 4],
+            normals: vec![Vec3::z(); 4],
+            neighbours: Vec::new(),
+        }
+    }
+
+    /// Clip by the bisector half-space of neighbour `id` at unit direction `unit`.
+    pub(crate) fn clip(&mut self, id: u32, unit: Vec3) -> Result<(), CoverageError> {
+        let diff = self.site - unit;
+        let chord = diff.norm();
+        if chord < COINCIDENT_EPS {
+            return Err(CoverageError::Coincident { a: self.agent, b: id });
+        }
+        let n = diff / chord;
+        let d: Vec<f64> = self.vertices.iter().map(|v| n.dot(v)).collect();
+        if d.iter().all(|&x| x >= -PLANE_EPS) {
+            return Ok(()); // the bisector does not cut this cell
+        }
+        let label = Boundary::Neighbour(id);
+        let count = self.vertices.len();
+        let mut verts = Vec::with_capacity(count + 4);
+        let mut bounds = Vec::with_capacity(count + 4);
+        let mut norms = Vec::with_capacity(count + 4);
+        let mut exit_at = None;
+        for k in 0..count {
+            let next = (k + 1) % count;
+            let (a, b) = (self.vertices[k], self.vertices[next]);
+            let (da, db) = (d[k], d[next]);
+            let a_out = da < -PLANE_EPS;
+            let b_out = db < -PLANE_EPS;
+            match (a_out, b_out) {
+                (false, false) => {
+                    verts.push(a);
+                    bounds.push(self.boundaries[k]);
+                    norms.push(self.normals[k]);
+                }
+                (false, true) => {
+                    if da > PLANE_EPS {
+                        verts.push(a);
+                        bounds.push(self.boundaries[k]);
+                        norms.push(self.normals[k]);
+                        verts.push(((b * da - a * db) / (da - db)).normalize());
+                    } else {
+                        verts.push(a); // a lies on the bisector: it is the exit point
+                    }
+                    exit_at = Some(verts.len() - 1);
+                    bounds.push(label);
+                    norms.push(n);
+                }
+                (true, false) => {
+                    if db > PLANE_EPS {
+                        verts.push(((b * da - a * db) / (da - db)).normalize());
+                        bounds.push(self.boundaries[k]);
+                        norms.push(self.normals[k]);
+                    }
+                }
+                (true, true) => {}
+            }
+        }
+        let Some(exit) = exit_at else {
+            // every vertex outside while the site is inside: numerically degenerate input
+            return Err(CoverageError::Invalid(format!(
+                "cell of agent {} vanished when clipped by agent {id}",
+                self.agent
+            )));
+        };
+        // Split a long new arc (e.g. a lune's 180° bisector arc) into minor arcs.
+        let start = verts[exit];
+        let end = verts[(exit + 1) % verts.len()];
+        let mut sweep = n.dot(&start.cross(&end)).atan2(start.dot(&end));
+        if sweep < 0.0 {
+            sweep += std::f64::consts::TAU;
+        }
+        if sweep > MAX_ARC {
+            let pieces = (sweep / MAX_ARC).ceil() as usize;
+            let side = n.cross(&start);
+            for p in (1..pieces).rev() {
+                let beta = sweep * p as f64 / pieces as f64;
+                let v = (start * beta.cos() + side * beta.sin()).normalize();
+                verts.insert(exit + 1, v);
+                bounds.insert(exit + 1, label);
+                norms.insert(exit + 1, n);
+            }
+        }
+        self.vertices = verts;
+        self.boundaries = bounds;
+        self.normals = norms;
+        self.merge_close_vertices();
+        if self.vertices.len() < 3 {
+            return Err(CoverageError::Invalid(format!(
+                "cell of agent {} degenerated to {} vertices",
+                self.agent,
+                self.vertices.len()
+            )));
+        }
+        self.neighbours.retain(|nb| self.boundaries.contains(&Boundary::Neighbour(nb.id)));
+        if self.boundaries.contains(&label) {
+            self.neighbours.push(CellNeighbour { id, unit, chord });
+        }
+        Ok(())
+    }
+
+    /// Drop zero-length arcs (vertex k merged into k+1 keeps k+1's outgoing arc).
+    fn merge_close_vertices(&mut self) {
+        let mut k = 0;
+        while self.vertices.len() > 3 && k < self.vertices.len() {
+            let next = (k + 1) % self.vertices.len();
+            if (self.vertices[k] - self.vertices[next]).norm() < MERGE_EPS {
+                self.vertices.remove(k);
+                self.boundaries.remove(k);
+                self.normals.remove(k);
+            } else {
+                k += 1;
+            }
+        }
+    }
+
+    /// The agent this cell belongs to.
+    pub fn agent(&self) -> u32 {
+        self.agent
+    }
+
+    /// The site u_i (unit direction of p_i).
+    pub fn site(&self) -> &Vec3 {
+        &self.site
+    }
+
+    /// Vertices (unit vectors), counter-clockwise seen from outside.
+    pub fn vertices(&self) -> &[Vec3] {
+        &self.vertices
+    }
+
+    /// The boundary arcs, in order.
+    pub fn arcs(&self) -> impl ExactSizeIterator<Item = CellArc> + '_ {
+        let n = self.vertices.len();
+        (0..n).map(move |k| CellArc {
+            start: self.vertices[k],
+            end: self.vertices[(k + 1) % n],
+            boundary: self.boundaries[k],
+            inward_normal: self.normals[k],
+        })
+    }
+
+    /// Delaunay neighbours: the agents whose bisectors bound the cell.
+    pub fn neighbours(&self) -> &[CellNeighbour] {
+        &self.neighbours
+    }
+
+    /// Ids of the Delaunay neighbours, ascending.
+    pub fn neighbour_ids(&self) -> Vec<u32> {
+        let mut ids: Vec<u32> = self.neighbours.iter().map(|n| n.id).collect();
+        ids.sort_unstable();
+        ids
+    }
+
+    /// Whether the equator bounds the cell.
+    pub fn touches_equator(&self) -> bool {
+        self.boundaries.contains(&Boundary::Equator)
+    }
+
+    /// Area on the unit sphere (steradians): the sum of the fan triangles from the site.
+    pub fn solid_angle(&self) -> f64 {
+        let n = self.vertices.len();
+        (0..n)
+            .map(|k| {
+                triangle_solid_angle(&self.site, &self.vertices[k], &self.vertices[(k + 1) % n])
+            })
+            .sum()
+    }
+
+    /// Area on the dome (m²).
+    pub fn area(&self, dome: &Hemisphere) -> f64 {
+        self.solid_angle() * dome.radius * dome.radius
+    }
+
+    /// Largest angle from the site to a vertex: R_i. Agents farther than 2·R_i from the
+    /// site cannot cut the cell.
+    pub fn security_angle(&self) -> f64 {
+        self.vertices.iter().map(|v| angle_between(&self.site, v)).fold(0.0, f64::max)
+    }
+
+    /// Whether a unit direction lies in the cell (closed, with a 1e-12 tolerance).
+    pub fn contains(&self, u: &Vec3) -> bool {
+        self.normals.iter().all(|n| n.dot(u) >= -1e-12)
+    }
+
+    /// Angle from a unit direction to the nearest point of the cell (0 inside).
+    pub fn angular_distance_to(&self, u: &Vec3) -> f64 {
+        if self.contains(u) {
+            return 0.0;
+        }
+        self.arcs().map(|arc| angle_to_arc(u, &arc)).fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// Solid angle of the spherical triangle (a, b, c) of unit vectors, positive when
+/// counter-clockwise (Van Oosterom–Strackee).
+pub fn triangle_solid_angle(a: &Vec3, b: &Vec3, c: &Vec3) -> f64 {
+    let triple = a.dot(&b.cross(c));
+    2.0 * triple.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a))
+}
+
+/// Angle from u to the nearest point of a minor great-circle arc.
+fn angle_to_arc(u: &Vec3, arc: &CellArc) -> f64 {
+    let n = arc.inward_normal;
+    let foot = u - n * n.dot(u);
+    if foot.norm() > 1e-15 {
+        let between = n.dot(&arc.start.cross(&foot)) >= 0.0 && n.dot(&foot.cross(&arc.end)) >= 0.0;
+        if between {
+            return n.dot(u).abs().atan2(foot.norm());
+        }
+    }
+    angle_between(u, &arc.start).min(angle_between(u, &arc.end))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Spherical;
+    use std::f64::consts::PI;
+
+    fn dome() -> Hemisphere {
+        Hemisphere::new(Vec3::new(0.5, -1.0, 2.0), 3.0).unwrap()
+    }
+
+    fn at(dome: &Hemisphere, polar: f64, azimuth: f64) -> Vec3 {
+        dome.point_at(Spherical { polar, azimuth })
+    }
+
+    #[test]
+    fn one_agent_owns_the_hemisphere() {
+        let d = dome();
+        let cell = GeodesicCell::build(&d, 0, &at(&d, 0.3, 1.0), &[]).unwrap();
+        assert!((cell.area(&d) - 2.0 * PI * 9.0).abs() < 1e-12);
+        assert!(cell.neighbours().is_empty());
+        assert!(cell.touches_equator());
+    }
+
+    #[test]
+    fn two_agents_split_into_lunes() {
+        let d = dome();
+        let a = at(&d, PI / 4.0, 0.0);
+        let b = at(&d, PI / 4.0, PI);
+        let ca = GeodesicCell::build(&d, 0, &a, &[(1, b)]).unwrap();
+        let cb = GeodesicCell::build(&d, 1, &b, &[(0, a)]).unwrap();
+        assert!((ca.area(&d) - PI * 9.0).abs() < 1e-11, "{}", ca.area(&d));
+        assert!((cb.area(&d) - PI * 9.0).abs() < 1e-11);
+        assert_eq!(ca.neighbour_ids(), vec![1]);
+        assert!(ca.arcs().all(|arc| arc.angle() <= MAX_ARC + 1e-12));
+        assert!(ca.contains(ca.site()));
+    }
+
+    #[test]
+    fn far_candidates_do_not_bound() {
+        let d = dome();
+        let p = at(&d, 0.2, 0.0);
+        let cands = [(1, at(&d, 0.4, 0.0)), (2, at(&d, 1.4, 0.0)), (3, at(&d, 0.4, PI))];
+        let cell = GeodesicCell::build(&d, 0, &p, &cands).unwrap();
+        // agent 2 is hidden behind agent 1's bisector
+        assert_eq!(cell.neighbour_ids(), vec![1, 3]);
+    }
+
+    #[test]
+    fn coincident_and_invalid_inputs_are_errors() {
+        let d = dome();
+        let p = at(&d, 0.5, 0.5);
+        assert!(matches!(
+            GeodesicCell::build(&d, 0, &p, &[(7, p)]),
+            Err(CoverageError::Coincident { a: 0, b: 7 })
+        ));
+        // the same direction at another distance from the centre is still coincident
+        let farther = d.center + (p - d.center) * 2.0;
+        assert!(GeodesicCell::build(&d, 0, &p, &[(7, farther)]).is_err());
+        assert!(GeodesicCell::build(&d, 0, &d.center, &[]).is_err());
+        let below = d.center + Vec3::new(1.0, 0.0, -0.1);
+        assert!(matches!(
+            GeodesicCell::build(&d, 0, &p, &[(3, below)]),
+            Err(CoverageError::BelowEquator { agent: 3, .. })
+        ));
+        let nan = Vec3::new(f64::NAN, 0.0, 0.0);
+        assert!(GeodesicCell::build(&d, 0, &nan, &[]).is_err());
+        assert!(GeodesicCell::build(&d, 0, &p, &[(1, nan)]).is_err());
+    }
+
+    #[test]
+    fn distance_to_cell() {
+        let d = dome();
+        let p = at(&d, 0.0, 0.0);
+        let ring: Vec<(u32, Vec3)> =
+            (0..6).map(|k| (k + 1, at(&d, 0.8, k as f64 * PI / 3.0))).collect();
+        let cell = GeodesicCell::build(&d, 0, &p, &ring).unwrap();
+        assert_eq!(cell.neighbour_ids(), vec![1, 2, 3, 4, 5, 6]);
+        assert_eq!(cell.angular_distance_to(&Vec3::z()), 0.0);
+        // straight toward neighbour 1: the bisector is at polar 0.4
+        let toward = Spherical { polar: 1.0, azimuth: 0.0 }.unit();
+        assert!((cell.angular_distance_to(&toward) - 0.6).abs() < 1e-12);
+        assert!(cell.security_angle() > 0.4 && cell.security_angle() < 0.5);
+    }
+}

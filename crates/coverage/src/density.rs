@@ -1,0 +1,404 @@
+//! Densities φ(q, t) on the dome: Gaussian hot spots in geodesic distance (eqs 28–29),
+//! their sums, a positive floor, and the uniform density.
+//!
+//! Densities are evaluated at unit directions u = (q − o)/r of the dome, so they move
+//! with the subject. Time `t` counts from the density's epoch t₀ (the wire message
+//! carries it). For the integrals, a density is first *frozen* at (r, t): the hot spots'
+//! centres, velocities and amplitudes are computed once per cell, not once per point.
+//!
+//! Far from a sharp hot spot φ underflows (σ = 0.5 m on a 20 m dome gives e^(−14000)).
+//! Every quantity the control needs is a ratio of integrals of φ over one cell, so the
+//! integrator multiplies φ by e^(−s) with s = ln sup_cell φ (see
+//! [`FrozenDensity::ln_scale_over`]) and never underflows to 0/0.
+
+use std::f64::consts::TAU;
+
+use serde::{Deserialize, Serialize};
+
+use crate::cell::GeodesicCell;
+use crate::error::{CoverageError, check_positive};
+use crate::geometry::{Spherical, Vec3, angle_between, theta_over_sin};
+
+/// φ and ∂φ/∂t at one point, both multiplied by the same factor e^(−ln_scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensitySample {
+    pub value: f64,
+    pub rate: f64,
+}
+
+/// A density on the dome: φ(q, t) > 0 and ∂φ/∂t.
+pub trait Density: Sync {
+    /// The density at one instant, ready for many evaluations.
+    type Frozen<'a>: FrozenDensity
+    where
+        Self: 'a;
+
+    /// Freeze at time `t` (seconds since the density's epoch) on a dome of radius `radius`.
+    fn freeze(&self, radius: f64, t: f64) -> Self::Frozen<'_>;
+
+    /// φ(q, t) at unit direction `u`.
+    fn phi(&self, radius: f64, u: &Vec3, t: f64) -> f64 {
+        self.freeze(radius, t).sample(u, 0.0).value
+    }
+
+    /// ∂φ/∂t(q, t) at unit direction `u`.
+    fn dphi_dt(&self, radius: f64, u: &Vec3, t: f64) -> f64 {
+        self.freeze(radius, t).sample(u, 0.0).rate
+    }
+}
+
+/// A density frozen at one instant.
+pub trait FrozenDensity: Sync {
+    /// φ·e^(−ln_scale) and ∂φ/∂t·e^(−ln_scale) at unit direction `u`.
+    fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample;
+
+    /// ln of an upper bound of φ over the cell (so that scaled values are ≤ a few).
+    /// The default, 0, suits densities of moderate range.
+    fn ln_scale_over(&self, _cell: &GeodesicCell) -> f64 {
+        0.0
+    }
+}
+
+/// φ ≡ 1.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Uniform;
+
+impl Density for Uniform {
+    type Frozen<'a> = Uniform;
+    fn freeze(&self, _radius: f64, _t: f64) -> Uniform {
+        Uniform
+    }
+}
+
+impl FrozenDensity for Uniform {
+    fn sample(&self, _u: &Vec3, ln_scale: f64) -> DensitySample {
+        DensitySample { value: (-ln_scale).exp(), rate: 0.0 }
+    }
+}
+
+/// One Gaussian hot spot in geodesic distance (eq 28):
+/// φ_k(q, t) = A(t) exp(−g(q, p_c(t))² / σ²), with A(t) = (a+1) + a sin(2πft) when a > 0
+/// and the constant `amplitude` when a = 0; the centre p_c moves at constant
+/// [polar, azimuth] rates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hotspot {
+    /// Polar angle of the centre at t = 0 (radians from +z).
+    pub polar: f64,
+    /// Azimuth of the centre at t = 0 (radians from +x toward +y).
+    pub azimuth: f64,
+    /// d(polar)/dt, rad/s.
+    #[serde(default)]
+    pub polar_rate: f64,
+    /// d(azimuth)/dt, rad/s.
+    #[serde(default)]
+    pub azimuth_rate: f64,
+    /// σ_g of eq 28, metres of geodesic distance.
+    pub sigma: f64,
+    /// Constant amplitude A, used when `a` = 0.
+    #[serde(default = "one")]
+    pub amplitude: f64,
+    /// Pulsing depth a ≥ 0 of A(t) = (a+1) + a sin(2πft).
+    #[serde(default)]
+    pub a: f64,
+    /// Pulsing frequency f ≥ 0, Hz.
+    #[serde(default)]
+    pub f: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Hotspot {
+    /// A constant-amplitude, static hot spot.
+    pub fn fixed(at: Spherical, sigma: f64, amplitude: f64) -> Self {
+        Hotspot {
+            polar: at.polar,
+            azimuth: at.azimuth,
+            polar_rate: 0.0,
+            azimuth_rate: 0.0,
+            sigma,
+            amplitude,
+            a: 0.0,
+            f: 0.0,
+        }
+    }
+
+    /// Check every field; the message names the field.
+    pub fn validate(&self) -> Result<(), CoverageError> {
+        for (name, v) in [
+            ("hotspot.polar", self.polar),
+            ("hotspot.azimuth", self.azimuth),
+            ("hotspot.polar_rate", self.polar_rate),
+            ("hotspot.azimuth_rate", self.azimuth_rate),
+        ] {
+            if !v.is_finite() {
+                return Err(CoverageError::Invalid(format!("{name} is not finite: {v}")));
+            }
+        }
+        check_positive("hotspot.sigma", self.sigma)?;
+        if self.a == 0.0 {
+            check_positive("hotspot.amplitude", self.amplitude)?;
+        }
+        if !(self.a.is_finite() && self.a >= 0.0) {
+            return Err(CoverageError::Invalid(format!(
+                "hotspot.a must be ≥ 0 and finite, got {}",
+                self.a
+            )));
+        }
+        if !(self.f.is_finite() && self.f >= 0.0) {
+            return Err(CoverageError::Invalid(format!(
+                "hotspot.f must be ≥ 0 and finite, got {}",
+                self.f
+            )));
+        }
+        Ok(())
+    }
+
+    /// A(t) and dA/dt.
+    pub fn amplitude_at(&self, t: f64) -> (f64, f64) {
+        if self.a == 0.0 {
+            (self.amplitude, 0.0)
+        } else {
+            let (s, c) = (TAU * self.f * t).sin_cos();
+            ((self.a + 1.0) + self.a * s, self.a * TAU * self.f * c)
+        }
+    }
+
+    /// Centre angles at time t.
+    pub fn center_at(&self, t: f64) -> Spherical {
+        Spherical {
+            polar: self.polar + self.polar_rate * t,
+            azimuth: self.azimuth + self.azimuth_rate * t,
+        }
+    }
+}
+
+/// floor + Σ_k φ_k: the density the operator edits. `floor > 0` keeps φ > 0 everywhere,
+/// as the paper assumes; the paper's experiments use floor = 0.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityField {
+    #[serde(default)]
+    pub floor: f64,
+    #[serde(default)]
+    pub hotspots: Vec<Hotspot>,
+}
+
+impl DensityField {
+    /// φ ≡ 1.
+    pub fn uniform() -> Self {
+        DensityField { floor: 1.0, hotspots: Vec::new() }
+    }
+
+    /// Validate: floor ≥ 0 and finite, every hot spot valid, and φ not identically zero.
+    pub fn validate(&self) -> Result<(), CoverageError> {
+        if !(self.floor.is_finite() && self.floor >= 0.0) {
+            return Err(CoverageError::Invalid(format!(
+                "density.floor must be ≥ 0 and finite, got {}",
+                self.floor
+            )));
+        }
+        for (i, h) in self.hotspots.iter().enumerate() {
+            h.validate()
+                .map_err(|e| CoverageError::Invalid(format!("density.hotspots[{i}]: {e}")))?;
+        }
+        if self.floor == 0.0 && self.hotspots.is_empty() {
+            return Err(CoverageError::Invalid(
+                "density is zero everywhere: give a floor > 0 or at least one hot spot".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A hot spot frozen at one instant.
+#[derive(Debug, Clone, Copy)]
+struct FrozenHotspot {
+    center: Vec3,
+    /// du_c/dt (tangent at `center`).
+    center_rate: Vec3,
+    ln_amplitude: f64,
+    /// (dA/dt)/A.
+    amplitude_rate: f64,
+    /// 1/σ² in units of the unit sphere: r²/σ².
+    inv_sigma2: f64,
+}
+
+/// [`DensityField`] frozen at (r, t).
+#[derive(Debug, Clone)]
+pub struct FrozenField {
+    ln_floor: f64,
+    hotspots: Vec<FrozenHotspot>,
+}
+
+impl Density for DensityField {
+    type Frozen<'a> = FrozenField;
+
+    fn freeze(&self, radius: f64, t: f64) -> FrozenField {
+        let hotspots = self
+            .hotspots
+            .iter()
+            .map(|h| {
+                let at = h.center_at(t);
+                let (dpolar, dazimuth) = at.unit_partials();
+                let (a, da) = h.amplitude_at(t);
+                FrozenHotspot {
+                    center: at.unit(),
+                    center_rate: dpolar * h.polar_rate + dazimuth * h.azimuth_rate,
+                    ln_amplitude: a.ln(),
+                    amplitude_rate: da / a,
+                    inv_sigma2: radius * radius / (h.sigma * h.sigma),
+                }
+            })
+            .collect();
+        FrozenField {
+            ln_floor: if self.floor > 0.0 { self.floor.ln() } else { f64::NEG_INFINITY },
+            hotspots,
+        }
+    }
+}
+
+impl FrozenDensity for FrozenField {
+    #[inline]
+    fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample {
+        let mut value = (self.ln_floor - ln_scale).exp();
+        let mut rate = 0.0;
+        for h in &self.hotspots {
+            let theta = angle_between(u, &h.center);
+            let e = (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
+            value += e;
+            // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
+            let drift = 2.0 * h.inv_sigma2 * theta_over_sin(theta) * u.dot(&h.center_rate);
+            rate += e * (drift + h.amplitude_rate);
+        }
+        DensitySample { value, rate }
+    }
+
+    fn ln_scale_over(&self, cell: &GeodesicCell) -> f64 {
+        self.hotspots.iter().fold(self.ln_floor, |acc, h| {
+            let d = cell.angular_distance_to(&h.center);
+            acc.max(h.ln_amplitude - d * d * h.inv_sigma2)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn moving_pulsing() -> DensityField {
+        DensityField {
+            floor: 0.05,
+            hotspots: vec![
+                Hotspot {
+                    polar: PI / 4.0,
+                    azimuth: -PI / 4.0,
+                    polar_rate: 0.02,
+                    azimuth_rate: -PI / 10.0,
+                    sigma: 2.2,
+                    amplitude: 10.0,
+                    a: 0.0,
+                    f: 0.0,
+                },
+                Hotspot {
+                    polar: 1.0,
+                    azimuth: 2.0,
+                    polar_rate: -0.05,
+                    azimuth_rate: 0.1,
+                    sigma: 1.3,
+                    amplitude: 1.0,
+                    a: 2.0,
+                    f: 0.3,
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn gaussian_closed_form() {
+        let d = DensityField {
+            floor: 0.0,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.0, azimuth: 0.0 }, 2.0, 3.0)],
+        };
+        let r: f64 = 5.0;
+        let u = Spherical { polar: 0.4, azimuth: 1.0 }.unit();
+        let g = r * 0.4;
+        let expect = 3.0 * (-(g * g) / 4.0).exp();
+        assert!((d.phi(r, &u, 0.0) - expect).abs() < 1e-14 * expect);
+        assert!(d.dphi_dt(r, &u, 0.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn pulsing_amplitude_follows_the_paper() {
+        let h = Hotspot {
+            a: 2.0,
+            f: 0.5,
+            ..Hotspot::fixed(Spherical { polar: 0.1, azimuth: 0.0 }, 1.0, 99.0)
+        };
+        let (a0, da0) = h.amplitude_at(0.0);
+        assert!((a0 - 3.0).abs() < 1e-15, "A(0) = a + 1");
+        assert!((da0 - 2.0 * TAU * 0.5).abs() < 1e-12);
+        let (a_quarter, _) = h.amplitude_at(0.5);
+        assert!((a_quarter - 5.0).abs() < 1e-12, "A(1/(4f)) = 2a + 1");
+    }
+
+    #[test]
+    fn time_derivative_matches_finite_differences() {
+        let d = moving_pulsing();
+        let r = 8.0;
+        for (i, &(polar, azimuth)) in
+            [(0.3, 0.1), (0.9, -0.8), (1.4, 2.2), (0.05, 3.0)].iter().enumerate()
+        {
+            let u = Spherical { polar, azimuth }.unit();
+            for &t in &[0.0, 1.3, 7.7] {
+                let h = 1e-5;
+                let fd = (d.phi(r, &u, t + h) - d.phi(r, &u, t - h)) / (2.0 * h);
+                let an = d.dphi_dt(r, &u, t);
+                assert!((fd - an).abs() < 1e-6 * (1.0 + an.abs()), "point {i} t={t}: {fd} vs {an}");
+            }
+        }
+    }
+
+    #[test]
+    fn scaled_samples_are_consistent() {
+        let frozen = moving_pulsing().freeze(8.0, 2.0);
+        let u = Spherical { polar: 0.7, azimuth: 0.2 }.unit();
+        let a = frozen.sample(&u, 0.0);
+        let b = frozen.sample(&u, 3.0);
+        assert!((a.value * (-3.0_f64).exp() - b.value).abs() < 1e-15 * a.value);
+        assert!((a.rate * (-3.0_f64).exp() - b.rate).abs() < 1e-14 * a.rate.abs().max(1e-300));
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut d = moving_pulsing();
+        d.hotspots[1].sigma = 0.0;
+        let e = d.validate().unwrap_err().to_string();
+        assert!(e.contains("hotspots[1]") && e.contains("sigma"), "{e}");
+        d.hotspots[1].sigma = f64::NAN;
+        assert!(d.validate().is_err());
+        let mut d = moving_pulsing();
+        d.floor = -1.0;
+        assert!(d.validate().unwrap_err().to_string().contains("floor"));
+        let mut d = moving_pulsing();
+        d.hotspots[0].polar = f64::INFINITY;
+        assert!(d.validate().unwrap_err().to_string().contains("polar"));
+        assert!(DensityField { floor: 0.0, hotspots: vec![] }.validate().is_err());
+        assert!(moving_pulsing().validate().is_ok());
+        assert!(DensityField::uniform().validate().is_ok());
+    }
+
+    #[test]
+    fn json_schema_defaults() {
+        let d: DensityField = serde_json::from_str(
+            r#"{"floor":0.1,"hotspots":[{"polar":0.5,"azimuth":1.0,"sigma":2.2,"amplitude":10}]}"#,
+        )
+        .unwrap();
+        assert_eq!(d.hotspots[0].a, 0.0);
+        assert_eq!(d.hotspots[0].polar_rate, 0.0);
+        assert!(serde_json::from_str::<DensityField>(r#"{"floor":1,"bogus":2}"#).is_err());
+    }
+}
