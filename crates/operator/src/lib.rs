@@ -1,1 +1,22 @@
-//! cinedome-operator.
+//! cinedome-operator: the operator's console. The operator never flies a drone: they set
+//! the subject's motion (a [`trajectory::Trajectory`]) and the hot spots of the density
+//! (a [`scene::Scene`], edited directly or from a [`shots::Shot`] preset), and command the
+//! swarm as a whole.
+//!
+//! # Layout
+//! - [`parse`]: user values (angles `45` / `0.7rad`, points `X,Y,Z`), validated, errors
+//!   naming the value.
+//! - [`trajectory`], [`waypoints`]: the subject's motion and its short prediction.
+//! - [`scene`]: hot spots (world- or heading-relative) resolved into a world density.
+//! - [`shots`]: the presets of `configs/shots/*.toml`.
+//!
+//! The pure layers read no clock and do no I/O beyond reading the files they are given.
+
+pub mod error;
+pub mod parse;
+pub mod scene;
+pub mod shots;
+pub mod trajectory;
+pub mod waypoints;
+
+pub use error::{OperatorError, Result};
