@@ -1,1 +1,24 @@
-//! cinedome-sim.
+//! cinedome-sim: the swarm simulator that reproduces section IV of the paper.
+//!
+//! # Layout
+//! * [`scenario`]: the TOML scenario files, validated field by field.
+//! * [`law`]: the control laws by name (`lloyd`, `tvd-d0`, `tvd-d1`, `tvd-dn`, `tvd-c`,
+//!   `tvd-d1-tangent`).
+//! * [`subject`]: the subject's motion o(t) and its feed-forward u_o (eq 17).
+//! * [`init`]: initial positions.
+//! * [`dynamics`]: the single integrator and a multicopter-like vehicle.
+//! * [`controller`]: the step interface between the runner and a law.
+//! * [`runner`]: fixed-step time stepping and the metrics E_S, E_CVT, H, separation.
+//! * [`separation`]: smallest distance between drones.
+
+pub mod controller;
+pub mod dynamics;
+pub mod error;
+pub mod init;
+pub mod law;
+pub mod runner;
+pub mod scenario;
+pub mod separation;
+pub mod subject;
+
+pub use error::SimError;
