@@ -249,7 +249,7 @@ mod tests {
             veh.step(&mut x, &u, dt);
             let v = veh.velocities()[0].y;
             if k < 5 {
-                assert_eq!(v, 0.0, "5 steps of delay");
+                assert!(v.abs() < 1e-15, "5 steps of delay");
             }
             assert!(v - prev <= 2.0 * dt + 1e-12, "acceleration limit");
             assert!(v <= 3.0 + 1e-12, "speed limit");

@@ -10,15 +10,22 @@
 //! * [`controller`]: the step interface between the runner and a law.
 //! * [`runner`]: fixed-step time stepping and the metrics E_S, E_CVT, H, separation.
 //! * [`separation`]: smallest distance between drones.
+//! * [`plot`]: Fig. 3 and Fig. 4 as SVG and PNG.
+//! * [`output`]: metrics.csv, summary.json and the figures of a run.
 
 pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod init;
 pub mod law;
+pub mod output;
+pub mod plot;
 pub mod runner;
 pub mod scenario;
 pub mod separation;
 pub mod subject;
+
+#[cfg(test)]
+mod test_support;
 
 pub use error::SimError;

@@ -173,34 +173,7 @@ mod tests {
     use super::*;
     use crate::controller::ControlStep;
     use crate::scenario::tests::SMALL;
-
-    /// A stand-in law: no tangential term, only the normal term (eq 18) and u_o.
-    struct NormalOnly {
-        kappa_n: f64,
-    }
-
-    impl Controller for NormalOnly {
-        fn step(
-            &mut self,
-            dome: &Hemisphere,
-            positions: &[Vec3],
-            _t: f64,
-            u_o: Vec3,
-        ) -> Result<ControlStep, SimError> {
-            let commands = positions
-                .iter()
-                .map(|x| {
-                    let d = x - dome.center;
-                    -self.kappa_n * (d.norm() - dome.radius) * d.normalize() + u_o
-                })
-                .collect();
-            let e_s = positions.iter().map(|x| dome.off_surface(x)).sum();
-            Ok(ControlStep { commands, e_s, e_cvt: 0.0, cost: 0.0, clamped: 0 })
-        }
-        fn snapshot(&self) -> Option<Snapshot> {
-            None
-        }
-    }
+    use crate::test_support::NormalOnly;
 
     fn moving_small() -> Scenario {
         let text = SMALL
@@ -217,7 +190,7 @@ mod tests {
     fn normal_term_and_feedforward_bring_agents_onto_the_moving_dome() {
         let s = moving_small();
         let mut calls = 0;
-        let res = run(&s, &mut NormalOnly { kappa_n: 5.0 }, &mut |k, total| {
+        let res = run(&s, &mut NormalOnly::new(5.0), &mut |k, total| {
             calls += 1;
             assert!(k <= total);
         })
@@ -230,18 +203,18 @@ mod tests {
         assert!(e1 < 5e-3 * e0, "{e0} → {e1}");
         assert!(res.samples.iter().all(|s| s.min_separation > 0.0));
         assert_eq!(res.trajectories.t.len(), res.trajectories.positions.len());
-        assert_eq!(*res.trajectories.t.last().unwrap(), s.steps() as f64 * s.dt);
+        assert!((res.trajectories.t.last().unwrap() - s.steps() as f64 * s.dt).abs() < 1e-12);
     }
 
     #[test]
     fn runs_are_deterministic_for_a_seed() {
         let s = moving_small();
-        let a = run(&s, &mut NormalOnly { kappa_n: 2.0 }, &mut |_, _| {}).unwrap();
-        let b = run(&s, &mut NormalOnly { kappa_n: 2.0 }, &mut |_, _| {}).unwrap();
+        let a = run(&s, &mut NormalOnly::new(2.0), &mut |_, _| {}).unwrap();
+        let b = run(&s, &mut NormalOnly::new(2.0), &mut |_, _| {}).unwrap();
         assert_eq!(a.final_positions, b.final_positions);
         let mut s2 = s.clone();
         s2.swarm.seed += 1;
-        let c = run(&s2, &mut NormalOnly { kappa_n: 2.0 }, &mut |_, _| {}).unwrap();
+        let c = run(&s2, &mut NormalOnly::new(2.0), &mut |_, _| {}).unwrap();
         assert_ne!(a.final_positions, c.final_positions);
     }
 

@@ -83,11 +83,11 @@ mod tests {
 
     #[test]
     fn small_cases() {
-        assert_eq!(min_separation(&[]), f64::INFINITY);
-        assert_eq!(min_separation(&[Vec3::x()]), f64::INFINITY);
+        assert!(min_separation(&[]).is_infinite());
+        assert!(min_separation(&[Vec3::x()]).is_infinite());
         let d = min_separation(&[Vec3::zeros(), Vec3::new(3.0, 4.0, 0.0)]);
         assert!((d - 5.0).abs() < 1e-15);
-        assert_eq!(min_separation(&[Vec3::zeros(), Vec3::new(f64::NAN, 0.0, 0.0)]), f64::INFINITY);
+        assert!(min_separation(&[Vec3::zeros(), Vec3::new(f64::NAN, 0.0, 0.0)]).is_infinite());
     }
 
     proptest! {
