@@ -12,7 +12,9 @@
 //! * [`separation`]: smallest distance between drones.
 //! * [`plot`]: Fig. 3 and Fig. 4 as SVG and PNG.
 //! * [`output`]: metrics.csv, summary.json and the figures of a run.
+//! * [`compare`]: command-line overrides, single runs and `--compare` runs.
 
+pub mod compare;
 pub mod controller;
 pub mod dynamics;
 pub mod error;
