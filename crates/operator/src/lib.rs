@@ -9,13 +9,27 @@
 //! - [`trajectory`], [`waypoints`]: the subject's motion and its short prediction.
 //! - [`scene`]: hot spots (world- or heading-relative) resolved into a world density.
 //! - [`shots`]: the presets of `configs/shots/*.toml`.
+//! - [`state`]: the state that outlives one-shot commands, and how the latest is kept.
+//! - [`status`]: the swarm's status from its messages, and its terminal rendering.
 //!
-//! The pure layers read no clock and do no I/O beyond reading the files they are given.
+//! The pure layers above read no clock and do no I/O beyond reading the files they are
+//! given. The Zenoh drivers: [`net`] (sessions, puts, queries), [`holder`] (`serve`, the
+//! state holder), [`runner`] (`target`), [`edit`] (`hotspot`, `shot`), [`command`]
+//! (`swarm`), [`live`] (`status`), [`record`] (`record`, `replay`).
 
+pub mod command;
+pub mod edit;
 pub mod error;
+pub mod holder;
+pub mod live;
+pub mod net;
 pub mod parse;
+pub mod record;
+pub mod runner;
 pub mod scene;
 pub mod shots;
+pub mod state;
+pub mod status;
 pub mod trajectory;
 pub mod waypoints;
 

@@ -92,11 +92,17 @@ impl HotspotSpec {
         Ok(())
     }
 
-    /// The world-frame hot spot at heading ψ turning at ψ̇.
-    pub fn resolve(&self, heading: f64, heading_rate: f64) -> Hotspot {
+    /// The world-frame hot spot whose epoch is `elapsed` seconds ago, for a subject whose
+    /// heading is ψ now and turns at ψ̇: the hot spot's own motion and pulsing keep
+    /// counting from the epoch, and its azimuth at the epoch is set so that it is at
+    /// `azimuth + azimuth_rate·elapsed` from the heading now.
+    pub fn resolve(&self, heading: f64, heading_rate: f64, elapsed: f64) -> Hotspot {
         let (azimuth, azimuth_rate) = match self.frame {
             Frame::World => (self.azimuth, self.azimuth_rate),
-            Frame::Heading => (wrap_pi(self.azimuth + heading), self.azimuth_rate + heading_rate),
+            Frame::Heading => (
+                wrap_pi(self.azimuth + heading - heading_rate * elapsed),
+                self.azimuth_rate + heading_rate,
+            ),
         };
         Hotspot {
             polar: self.polar,
@@ -154,7 +160,7 @@ impl Scene {
             h.validate()
                 .map_err(|e| OperatorError::invalid(format!("hotspot {}", h.id), e.to_string()))?;
         }
-        self.resolve(0.0, 0.0).validate()?;
+        self.resolve(0.0, 0.0, 0.0).validate()?;
         Ok(())
     }
 
@@ -251,11 +257,16 @@ impl Scene {
             && wrap_pi(resolved_at + resolved_rate * elapsed - heading).abs() > REFRESH_HEADING
     }
 
-    /// The world-frame density at heading ψ turning at ψ̇.
-    pub fn resolve(&self, heading: f64, heading_rate: f64) -> DensityField {
+    /// The world-frame density, `elapsed` seconds after its epoch, for a subject heading
+    /// ψ now and turning at ψ̇ (see [`HotspotSpec::resolve`]).
+    pub fn resolve(&self, heading: f64, heading_rate: f64, elapsed: f64) -> DensityField {
         DensityField {
             floor: self.floor,
-            hotspots: self.hotspots.iter().map(|h| h.resolve(heading, heading_rate)).collect(),
+            hotspots: self
+                .hotspots
+                .iter()
+                .map(|h| h.resolve(heading, heading_rate, elapsed))
+                .collect(),
         }
     }
 }
@@ -282,12 +293,25 @@ mod tests {
 
     #[test]
     fn heading_relative_becomes_world() {
-        let h = spec(Frame::Heading, PI / 2.0).resolve(PI / 2.0, 0.1);
+        let h = spec(Frame::Heading, PI / 2.0).resolve(PI / 2.0, 0.1, 0.0);
         assert!((h.azimuth.abs() - PI).abs() < 1e-12, "left of a subject heading north is west");
         assert!((h.azimuth_rate - 0.1).abs() < 1e-15);
-        let w = spec(Frame::World, 0.3).resolve(PI / 2.0, 0.1);
+        let w = spec(Frame::World, 0.3).resolve(PI / 2.0, 0.1, 0.0);
         assert!((w.azimuth - 0.3).abs() < 1e-15);
         assert!(w.azimuth_rate.abs() < 1e-15);
+    }
+
+    #[test]
+    fn re_resolving_later_keeps_the_hotspot_where_it_should_be() {
+        let mut moving = spec(Frame::Heading, 0.5);
+        moving.azimuth_rate = 0.2;
+        // resolved at the epoch with heading 1.0 turning at 0.05 rad/s …
+        let early = moving.resolve(1.0, 0.05, 0.0);
+        // … and re-resolved 10 s later when the heading is 1.5 (as predicted)
+        let late = moving.resolve(1.5, 0.05, 10.0);
+        let at = |h: &Hotspot, t: f64| wrap_pi(h.center_at(t).azimuth);
+        assert!((at(&early, 10.0) - at(&late, 10.0)).abs() < 1e-12);
+        assert!((at(&late, 10.0) - wrap_pi(0.5 + 0.2 * 10.0 + 1.5)).abs() < 1e-12);
     }
 
     #[test]

@@ -244,7 +244,7 @@ mod tests {
             let mut scene = Scene::default();
             scene.apply_shot(name, shot.floor, shot.hotspots.clone());
             scene.validate().unwrap();
-            scene.resolve(1.0, 0.1).validate().unwrap();
+            scene.resolve(1.0, 0.1, 3.0).validate().unwrap();
         }
     }
 
