@@ -255,9 +255,12 @@ impl Link {
                 self.stale = false;
             }
             // Forward at once (lower latency), at most every 10 ms.
-            let due = self.last_setpoint_at.is_none_or(|t| now >= t + Duration::from_millis(10));
-            if due {
-                self.emit_setpoint(now);
+            let earliest = self.last_setpoint_at.map(|t| t + Duration::from_millis(10));
+            match earliest {
+                Some(t) if now < t => {
+                    self.next_setpoint_at = Some(self.next_setpoint_at.map_or(t, |n| n.min(t)));
+                }
+                _ => self.emit_setpoint(now),
             }
         }
     }
