@@ -7,6 +7,8 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod vehicles;
+
 #[derive(Debug, Parser)]
 #[command(name = "cinedome-sim", version, about = "cinedome swarm simulator, simulated vehicles and demo")]
 struct Cli {
@@ -18,11 +20,14 @@ struct Cli {
 enum Command {
     /// Print the version and exit (placeholder until the first real subcommand lands).
     Version,
+    /// Simulated PX4-like multicopters on UDP loopback (vehicle i sends to 127.0.0.1:BASE+i).
+    Vehicles(vehicles::VehiclesArgs),
 }
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Vehicles(args) => vehicles::run(args),
         Command::Version => {
             println!("{}", env!("CARGO_PKG_VERSION"));
             Ok(())
