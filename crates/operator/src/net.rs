@@ -4,7 +4,7 @@
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use cinedome_wire::{WireMessage, decode, encode};
-use zenoh::Session;
+pub use zenoh::Session;
 use zenoh::bytes::Encoding;
 use zenoh::query::{ConsolidationMode, QueryTarget};
 
