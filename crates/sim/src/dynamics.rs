@@ -1,7 +1,10 @@
 //! Vehicle models that turn velocity commands ẋ_i (eq 17) into motion.
 //!
-//! * [`DynamicsConfig::SingleIntegrator`]: ẋ_i = u_i exactly, the paper's model for its
-//!   MATLAB runs (Sim. #6–#10).
+//! * [`DynamicsConfig::SingleIntegrator`]: ẋ_i = u_i, the paper's model for its MATLAB
+//!   runs (Sim. #6–#10). With [`Integrator::Euler`] the command is held over each step
+//!   (a zero-order hold, as a velocity setpoint is); with [`Integrator::Rk4`] the runner
+//!   evaluates the law at the classical Runge–Kutta stages, as an ODE solver does, so the
+//!   O(|u_t dt|²/r) outward drift of straight steps on a curved dome disappears.
 //! * [`DynamicsConfig::Multicopter`]: a stand-in for PX4 SITL's offboard velocity mode
 //!   (Sim. #1–#5): the command reaches the vehicle after a delay, the velocity follows it
 //!   as a first-order lag with time constant τ, limited in acceleration and speed, and a
@@ -18,14 +21,33 @@ use serde::{Deserialize, Serialize};
 use crate::error::{SimError, non_negative, positive};
 
 /// Which vehicle model a run uses.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum DynamicsConfig {
     /// ẋ = u.
-    #[default]
-    SingleIntegrator,
+    SingleIntegrator {
+        #[serde(default)]
+        integrator: Integrator,
+    },
     /// Velocity tracking with lag, limits, delay and noise.
     Multicopter(MulticopterConfig),
+}
+
+impl Default for DynamicsConfig {
+    fn default() -> Self {
+        DynamicsConfig::SingleIntegrator { integrator: Integrator::Euler }
+    }
+}
+
+/// Time integration of the single integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// x ← x + dt·u(x, t): one evaluation per step, command held over the step.
+    #[default]
+    Euler,
+    /// Classical fourth-order Runge–Kutta: four evaluations per step.
+    Rk4,
 }
 
 /// Parameters of the multicopter-like model.
@@ -61,7 +83,7 @@ impl DynamicsConfig {
     /// The kebab-case name (`single-integrator`, `multicopter`).
     pub fn name(&self) -> &'static str {
         match self {
-            DynamicsConfig::SingleIntegrator => "single-integrator",
+            DynamicsConfig::SingleIntegrator { .. } => "single-integrator",
             DynamicsConfig::Multicopter(_) => "multicopter",
         }
     }
@@ -70,12 +92,23 @@ impl DynamicsConfig {
     /// parameters when it has them.
     pub fn with_model(self, name: &str) -> Result<Self, SimError> {
         match (name, self) {
-            ("single-integrator", _) => Ok(DynamicsConfig::SingleIntegrator),
+            ("single-integrator", DynamicsConfig::SingleIntegrator { integrator }) => {
+                Ok(DynamicsConfig::SingleIntegrator { integrator })
+            }
+            ("single-integrator", _) => Ok(DynamicsConfig::default()),
             ("multicopter", DynamicsConfig::Multicopter(m)) => Ok(DynamicsConfig::Multicopter(m)),
             ("multicopter", _) => Ok(DynamicsConfig::Multicopter(MulticopterConfig::default())),
             (other, _) => Err(SimError::Scenario(format!(
                 "unknown dynamics `{other}`: expected single-integrator or multicopter"
             ))),
+        }
+    }
+
+    /// How the runner integrates the model (RK4 only for the single integrator).
+    pub fn integrator(&self) -> Integrator {
+        match self {
+            DynamicsConfig::SingleIntegrator { integrator } => *integrator,
+            DynamicsConfig::Multicopter(_) => Integrator::Euler,
         }
     }
 
@@ -117,7 +150,7 @@ impl Vehicles {
     /// `n` vehicles at rest.
     pub fn new(cfg: &DynamicsConfig, n: usize, dt: f64, seed: u64) -> Self {
         match cfg {
-            DynamicsConfig::SingleIntegrator => {
+            DynamicsConfig::SingleIntegrator { .. } => {
                 Vehicles::SingleIntegrator { velocities: vec![Vec3::zeros(); n] }
             }
             DynamicsConfig::Multicopter(m) => {
@@ -198,7 +231,7 @@ mod tests {
 
     #[test]
     fn single_integrator_is_exact() {
-        let mut veh = Vehicles::new(&DynamicsConfig::SingleIntegrator, 2, 0.1, 0);
+        let mut veh = Vehicles::new(&DynamicsConfig::default(), 2, 0.1, 0);
         let mut x = vec![Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)];
         let u = vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.0, 0.0, -1.0)];
         veh.step(&mut x, &u, 0.1);
@@ -283,7 +316,10 @@ mod tests {
 
     #[test]
     fn model_names() {
-        let d = DynamicsConfig::SingleIntegrator;
+        let d = DynamicsConfig::default();
+        let rk4 = DynamicsConfig::SingleIntegrator { integrator: Integrator::Rk4 };
+        assert_eq!(rk4.with_model("single-integrator").unwrap(), rk4, "keeps the integrator");
+        assert_eq!(rk4.integrator(), Integrator::Rk4);
         assert_eq!(d.with_model("multicopter").unwrap().name(), "multicopter");
         assert!(d.with_model("px4").is_err());
         let custom = quad(0.5, 0.0);

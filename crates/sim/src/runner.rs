@@ -12,7 +12,7 @@ use cinedome_coverage::geometry::{Hemisphere, Vec3};
 use serde::Serialize;
 
 use crate::controller::{Controller, Snapshot};
-use crate::dynamics::Vehicles;
+use crate::dynamics::{Integrator, Vehicles};
 use crate::error::SimError;
 use crate::init::InitialState;
 use crate::scenario::Scenario;
@@ -92,13 +92,18 @@ pub fn run(
     let mut traj = Trajectories { agents: tracked.clone(), ..Default::default() };
     let mut samples = Vec::with_capacity(steps + 1);
     let mut first = None;
+    let integrator = scenario.dynamics.integrator();
+    let mut stage = Vec::with_capacity(n);
 
     let started = Instant::now();
     for k in 0..=steps {
         let t = k as f64 * dt;
         let dome = Hemisphere::new(subject.position(t), r)
             .map_err(|source| SimError::Coverage { t, source })?;
-        let u_o = subject.feedforward(t, dt);
+        let u_o = match integrator {
+            Integrator::Euler => subject.feedforward(t, dt),
+            Integrator::Rk4 => subject.velocity(t),
+        };
         let out = controller.step(&dome, &positions, t, u_o)?;
         if out.commands.len() != n {
             return Err(SimError::Scenario(format!(
@@ -107,9 +112,7 @@ pub fn run(
             )));
         }
         let max_cmd = out.commands.iter().map(|u| u.norm()).fold(0.0, f64::max);
-        if let Some(bad) = out.commands.iter().position(|u| !u.iter().all(|c| c.is_finite())) {
-            return Err(SimError::Diverged { agent: bad, t });
-        }
+        check_finite(&out.commands, t)?;
         samples.push(Sample {
             t,
             e_s: out.e_s,
@@ -130,7 +133,12 @@ pub fn run(
         if k == steps {
             break;
         }
-        vehicles.step(&mut positions, &out.commands, dt);
+        match integrator {
+            Integrator::Euler => vehicles.step(&mut positions, &out.commands, dt),
+            Integrator::Rk4 => {
+                rk4_step(scenario, controller, &mut positions, out.commands, t, &mut stage)?
+            }
+        }
         if let Some(bad) = positions.iter().position(|x| !x.iter().all(|c| c.is_finite())) {
             return Err(SimError::Diverged { agent: bad, t: t + dt });
         }
@@ -150,6 +158,49 @@ pub fn run(
         last: controller.snapshot(),
         final_positions: positions,
     })
+}
+
+fn check_finite(commands: &[Vec3], t: f64) -> Result<(), SimError> {
+    match commands.iter().position(|u| !u.iter().all(|c| c.is_finite())) {
+        Some(agent) => Err(SimError::Diverged { agent, t }),
+        None => Ok(()),
+    }
+}
+
+/// One classical Runge–Kutta step of ẋ = u(x, t) from `x` at `t`, given k₁ = u(x, t):
+/// the law is evaluated at t + dt/2 (twice) and t + dt on the moving dome, with the
+/// subject's velocity as u_o, and x ← x + dt/6 (k₁ + 2k₂ + 2k₃ + k₄).
+fn rk4_step(
+    scenario: &Scenario,
+    controller: &mut dyn Controller,
+    x: &mut [Vec3],
+    k1: Vec<Vec3>,
+    t: f64,
+    stage: &mut Vec<Vec3>,
+) -> Result<(), SimError> {
+    let dt = scenario.dt;
+    let subject = &scenario.subject;
+    let mut eval = |stage: &[Vec3], ts: f64| -> Result<Vec<Vec3>, SimError> {
+        let dome = Hemisphere::new(subject.position(ts), scenario.dome.radius)
+            .map_err(|source| SimError::Coverage { t: ts, source })?;
+        let u = controller.step(&dome, stage, ts, subject.velocity(ts))?.commands;
+        check_finite(&u, ts)?;
+        Ok(u)
+    };
+    let fill = |from: &[Vec3], h: f64, stage: &mut Vec<Vec3>| {
+        stage.clear();
+        stage.extend(x.iter().zip(from).map(|(p, k)| p + h * k));
+    };
+    fill(&k1, dt / 2.0, stage);
+    let k2 = eval(stage, t + dt / 2.0)?;
+    fill(&k2, dt / 2.0, stage);
+    let k3 = eval(stage, t + dt / 2.0)?;
+    fill(&k3, dt, stage);
+    let k4 = eval(stage, t + dt)?;
+    for (i, p) in x.iter_mut().enumerate() {
+        *p += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    Ok(())
 }
 
 fn initial_positions(
@@ -239,6 +290,41 @@ mod tests {
         }
         let e = run(&moving_small(), &mut Nan, &mut |_, _| {}).unwrap_err();
         assert!(matches!(e, SimError::Diverged { agent: 2, .. }), "{e}");
+    }
+
+    /// u = ω ẑ × (x − o) + u_o: a rigid rotation of the swarm about the dome's axis,
+    /// tangent to the dome, so the continuous-time radius never changes.
+    struct Spin;
+    impl Controller for Spin {
+        fn step(
+            &mut self,
+            dome: &Hemisphere,
+            p: &[Vec3],
+            _: f64,
+            u_o: Vec3,
+        ) -> Result<ControlStep, SimError> {
+            let commands = p.iter().map(|x| 2.0 * Vec3::z().cross(&(x - dome.center)) + u_o);
+            let e_s = p.iter().map(|x| dome.off_surface(x)).sum();
+            Ok(ControlStep { commands: commands.collect(), e_s, e_cvt: 0.0, cost: 0.0, clamped: 0 })
+        }
+        fn snapshot(&self) -> Option<Snapshot> {
+            None
+        }
+    }
+
+    #[test]
+    fn rk4_removes_the_outward_drift_of_euler_steps_on_a_moving_dome() {
+        let mut s = moving_small();
+        s.swarm.init = InitialState::Spiral { polar_max: 1.2 };
+        s.dt = 0.02;
+        let euler = run(&s, &mut Spin, &mut |_, _| {}).unwrap();
+        s.dynamics =
+            crate::dynamics::DynamicsConfig::SingleIntegrator { integrator: Integrator::Rk4 };
+        let rk4 = run(&s, &mut Spin, &mut |_, _| {}).unwrap();
+        let worst = |r: &RunResult| r.samples.iter().map(|x| x.e_s).fold(0.0, f64::max);
+        // Euler: each step leaves the sphere by |u dt|²/(2r) and the error accumulates
+        assert!(worst(&euler) > 1e-3, "{}", worst(&euler));
+        assert!(worst(&rk4) < 1e-3 * worst(&euler), "{} vs {}", worst(&rk4), worst(&euler));
     }
 
     #[test]

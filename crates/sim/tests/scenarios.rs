@@ -69,7 +69,7 @@ fn the_paper_cases_have_the_paper_parameters() {
     assert_eq!(s.swarm.n, 30);
     assert!((s.dome.radius - 8.0).abs() < 1e-12);
     assert_paper_density(&s);
-    assert_eq!(s.dynamics, DynamicsConfig::SingleIntegrator);
+    assert!(matches!(s.dynamics, DynamicsConfig::SingleIntegrator { .. }));
     let SubjectMotion::Circle { radius, frequency, .. } = s.subject else {
         panic!("the 30-UAV subject moves on a circle");
     };
