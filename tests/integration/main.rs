@@ -1,1 +1,2 @@
 //! Workspace integration tests: real Zenoh sessions and MAVLink over UDP on loopback.
+mod operator;
