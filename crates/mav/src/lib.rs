@@ -34,6 +34,7 @@ pub mod config;
 pub mod driver;
 pub mod error;
 pub mod filter;
+pub mod fleet;
 pub mod frames;
 pub mod link;
 pub mod telemetry;
@@ -43,6 +44,7 @@ pub use autopilot::{Autopilot, FlightMode};
 pub use config::{FailsafeAction, Geofence, Limits, VehicleConfig, WatchdogConfig, WorldConfig};
 pub use driver::{Vehicle, VehicleHandle};
 pub use error::VehicleError;
+pub use fleet::FleetLayout;
 pub use frames::{Enu, Geodetic, Ned};
 pub use link::TYPE_MASK_VELOCITY_YAW;
 /// The MAVLink crate, re-exported so users share our exact version and dialect.
