@@ -8,6 +8,7 @@
 //! * [`init`]: initial positions.
 //! * [`dynamics`]: the single integrator and a multicopter-like vehicle.
 //! * [`controller`]: the step interface between the runner and a law.
+//! * [`saturation`]: uniform or priority saturation of eq 17 at the speed limit.
 //! * [`runner`]: fixed-step time stepping and the metrics E_S, E_CVT, H, separation.
 //! * [`separation`]: smallest distance between drones.
 //! * [`plot`]: Fig. 3 and Fig. 4 as SVG and PNG.
@@ -23,6 +24,7 @@ pub mod law;
 pub mod output;
 pub mod plot;
 pub mod runner;
+pub mod saturation;
 pub mod scenario;
 pub mod separation;
 pub mod subject;

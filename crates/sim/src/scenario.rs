@@ -15,6 +15,7 @@ use crate::dynamics::DynamicsConfig;
 use crate::error::{SimError, finite, non_negative, positive};
 use crate::init::InitialState;
 use crate::law::LawChoice;
+use crate::saturation::Saturation;
 use crate::subject::SubjectMotion;
 
 /// The fastest command a scenario may allow (m/s): the bound for every law.
@@ -121,6 +122,9 @@ pub struct ControlConfig {
     pub kappa_n: f64,
     /// Saturation of every command (m/s), at most [`SPEED_LIMIT`].
     pub max_speed: f64,
+    /// How a command above `max-speed` is brought back (`uniform` or `priority`).
+    #[serde(default)]
+    pub saturation: Saturation,
 }
 
 /// Accuracy of the cell integrals.
