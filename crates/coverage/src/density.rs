@@ -57,6 +57,19 @@ pub trait FrozenDensity: Sync {
     fn ln_scale_over(&self, _cell: &GeodesicCell) -> f64 {
         0.0
     }
+
+    /// Narrow features (hot spots) that matter inside `cell` given the scale `ln_scale`:
+    /// the quadrature resolves each to its width before trusting its error estimate.
+    fn features_in(&self, _cell: &GeodesicCell, _ln_scale: f64) -> Vec<DensityFeature> {
+        Vec::new()
+    }
+}
+
+/// A localized feature of a density: centre (unit vector) and angular width (radians).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensityFeature {
+    pub center: Vec3,
+    pub width: f64,
 }
 
 /// φ ≡ 1.
@@ -281,6 +294,18 @@ impl FrozenDensity for FrozenField {
             let d = cell.angular_distance_to(&h.center);
             acc.max(h.ln_amplitude - d * d * h.inv_sigma2)
         })
+    }
+
+    fn features_in(&self, cell: &GeodesicCell, ln_scale: f64) -> Vec<DensityFeature> {
+        // A hot spot matters where it is within e^-40 of the cell's peak.
+        self.hotspots
+            .iter()
+            .filter(|h| {
+                let d = cell.angular_distance_to(&h.center);
+                h.ln_amplitude - d * d * h.inv_sigma2 > ln_scale - 40.0
+            })
+            .map(|h| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
+            .collect()
     }
 }
 

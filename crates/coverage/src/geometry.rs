@@ -173,7 +173,7 @@ impl Kernel {
     #[inline]
     pub fn new(cos: f64, sin: f64) -> Self {
         let theta = sin.atan2(cos);
-        let k = theta_over_sin(theta);
+        let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
         let h = cos * k;
         let dk = if theta < 5e-3 {
             let t2 = theta * theta;

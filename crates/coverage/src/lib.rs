@@ -22,5 +22,7 @@ pub mod cell;
 pub mod density;
 pub mod error;
 pub mod geometry;
+pub mod integrals;
+pub mod quadrature;
 
 pub use error::CoverageError;

@@ -1,0 +1,388 @@
+//! Per-cell integrals: σ_i, m_i, c_i (eqs 11–15), the cost term of eq 1, ∂c_i/∂t
+//! (eq 21) and the Jacobian blocks ∂c_i/∂p_i, ∂c_i/∂p_j (eqs 22–26).
+//!
+//! # Formulation
+//! With u = (q − o)/r, θ = ∠(u, u_i), v = P_i u = u − cosθ u_i (|v| = sinθ) and the
+//! kernels k = θ/sinθ, h = θ cotθ (see [`crate::geometry`]), eqs 11–15 become
+//!
+//! * m_i = r² ∫ h φ dΩ,   T_i = r² ∫ k φ v dΩ  (tangent at p_i),
+//! * σ_i = m_i p_i + r T_i, so c_i − p_i = r T_i / m_i,
+//!
+//! which is Lemma 2 by construction and keeps full relative accuracy for small cells
+//! (σ_i/m_i would cancel p_i's digits). ∂H/∂p_i = 2 m_i (p_i − c_i) = −2 r T_i (eq 16).
+//! Differentiating m_i and T_i under the integral (Lemma 1) gives, with δ = c_i − p_i,
+//!
+//! * ∂c_i/∂t = (r T_t − m_t δ)/m_i with T_t, m_t the same integrals of ∂φ/∂t (eq 21),
+//! * ∂c_i/∂p_i = (1/m_i)[−u_i T_iᵀ + ∫ k' v vᵀ φ − (δ/r)(∫ h' v φ)ᵀ]           (area, eq 24)
+//!   + Σ_j (1/m_i) ∫_{V_i∩V_j} (r k v − h δ) φ (P_i u)ᵀ / ‖u_i − u_j‖ dl     (arcs, eq 25)
+//! * ∂c_i/∂p_j = −(1/m_i) ∫_{V_i∩V_j} (r k v − h δ) φ (P_j u)ᵀ / ‖u_i − u_j‖ dl (eq 26)
+//!
+//! (r k v − h δ is F₁ − c_i F₂; k' = dk/ds and h' = dh/ds are eq 24's two coefficients.)
+//! The radial row of ∂c_i/∂p_i is exactly −u_i (c_i − p_i)ᵀ/r: zero at a CVT.
+//!
+//! # Degenerate cells
+//! m_i ≤ 0 when much of a cell lies more than 90° from p_i (N = 1 or 2): the centroid
+//! is undefined. When m_i < [`DEGENERATE_MASS_RATIO`]·∫φ we steer with
+//! m_eff = [`DEGENERATE_MASS_RATIO`]·∫φ instead (a positive multiple of the Riemannian
+//! gradient −∂H/∂p_i, continuous at the switch), report `degenerate = true`, and set the
+//! Jacobian blocks to zero, so TVD-D1 falls back to TVD-D0 there.
+//!
+//! # Scaling
+//! φ is integrated as φ·e^(−s) with s = ln sup_cell φ, so a cell far from a sharp hot
+//! spot (φ ~ 1e-300 or below) still has a well-defined centroid. Reported masses and
+//! costs are multiplied back by e^s (they may underflow to 0; the centroid does not).
+
+use serde::Serialize;
+
+use crate::cell::{Boundary, GeodesicCell};
+use crate::density::{Density, DensityFeature, FrozenDensity};
+use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
+use crate::quadrature::{Integrand, QuadratureConfig, Region, integrate_arc, integrate_regions};
+
+/// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
+pub const DEGENERATE_MASS_RATIO: f64 = 0.1;
+
+/// Fan triangles longer than this (radians) are split before integration.
+const MAX_TRIANGLE_EDGE: f64 = 1.0;
+
+/// What to compute beyond mass, centroid and cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+pub enum Derivatives {
+    /// m_i, σ_i, c_i and the cost only (Lloyd).
+    None,
+    /// Also ∂c_i/∂t (TVD-D0).
+    Time,
+    /// Also ∂c_i/∂p_i and ∂c_i/∂p_j (TVD-D1, TVD-Dn, TVD-C).
+    Full,
+}
+
+/// The integrals of one cell at one instant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellIntegrals {
+    pub agent: u32,
+    /// p_i (world).
+    pub site: Vec3,
+    /// Area of V_i (m²).
+    pub area: f64,
+    /// ∫_{V_i} φ dq.
+    pub plain_mass: f64,
+    /// m_i (eq 14).
+    pub mass: f64,
+    /// σ_i (eq 13), world frame.
+    pub sigma: Vec3,
+    /// c_i = σ_i / m_i (eq 15); for a degenerate cell, the steering point p_i + r T_i/m_eff.
+    pub centroid: Vec3,
+    /// ∫_{V_i} g(q, p_i)² φ dq: this cell's term of H (eq 1).
+    pub cost: f64,
+    /// ∂c_i/∂t (eq 21); zero unless asked for.
+    pub dc_dt: Vec3,
+    /// ∂c_i/∂p_i (eq 22); zero unless asked for.
+    pub dc_dp_self: Mat3,
+    /// ∂c_i/∂p_j for each Delaunay neighbour j (eq 23); empty unless asked for.
+    pub dc_dp_neighbours: Vec<(u32, Mat3)>,
+    /// m_i < DEGENERATE_MASS_RATIO·∫φ: the centroid is undefined, see the module docs.
+    pub degenerate: bool,
+    /// ∂H/∂p_i = 2 m_i (p_i − c_i) = −2 r T_i (eq 16).
+    pub cost_gradient: Vec3,
+    /// Quadrature triangles evaluated (a measure of the work).
+    pub triangles: u32,
+}
+
+impl CellIntegrals {
+    /// The steering offset c_i − p_i (tangent at p_i, finite even when degenerate).
+    pub fn centroid_offset(&self) -> Vec3 {
+        self.centroid - self.site
+    }
+}
+
+/// Values per quadrature point over the cell (unit-sphere measure dΩ).
+const AREA: usize = 0;
+const PLAIN: usize = 1;
+const MASS: usize = 2;
+const T: usize = 3;
+const COST: usize = 6;
+const T_RATE: usize = 7;
+const MASS_RATE: usize = 10;
+const K2: usize = 11;
+const B: usize = 17;
+const AREA_K: usize = 20;
+
+struct AreaIntegrand<'a, F> {
+    site: Vec3,
+    density: &'a F,
+    ln_scale: f64,
+    /// 1/(cell size in radians): centroid errors are measured relative to the cell.
+    inv_size: f64,
+    /// First estimate of T/m (unit sphere): the centroid error of a pair (ΔT, Δm) is
+    /// ΔT − (T/m) Δm, up to the factor r/m.
+    offset: Vec3,
+    features: &'a [DensityFeature],
+}
+
+/// Whether a region of extent `size` near a narrow feature must be split: until it is
+/// at most 1.5 widths across wherever it is within 6 widths of the feature's centre.
+fn near_unresolved(features: &[DensityFeature], points: &[Vec3], size: f64) -> bool {
+    if features.is_empty() {
+        return false;
+    }
+    let mid = points.iter().sum::<Vec3>().normalize();
+    features.iter().any(|f| {
+        size > 1.5 * f.width
+            && crate::geometry::angle_between(&mid, &f.center) < size + 6.0 * f.width
+    })
+}
+
+#[inline]
+fn sym_outer(v: &Vec3) -> [f64; 6] {
+    [v.x * v.x, v.x * v.y, v.x * v.z, v.y * v.y, v.y * v.z, v.z * v.z]
+}
+
+fn sym_matrix(s: &[f64]) -> Mat3 {
+    Mat3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5])
+}
+
+fn vec_at(s: &[f64], at: usize) -> Vec3 {
+    Vec3::new(s[at], s[at + 1], s[at + 2])
+}
+
+impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
+    #[inline]
+    fn eval(&self, u: &Vec3) -> [f64; AREA_K] {
+        let s = u.dot(&self.site);
+        let v = u - self.site * s;
+        let kern = Kernel::new(s, v.norm());
+        let d = self.density.sample(u, self.ln_scale);
+        let (phi, rate) = (d.value, d.rate);
+        let kphi = kern.k * phi;
+        let krate = kern.k * rate;
+        let dk = kern.dk * phi;
+        let dh = kern.dh * phi;
+        let o = sym_outer(&v);
+        [
+            1.0,
+            phi,
+            kern.h * phi,
+            kphi * v.x,
+            kphi * v.y,
+            kphi * v.z,
+            kern.theta * kern.theta * phi,
+            krate * v.x,
+            krate * v.y,
+            krate * v.z,
+            kern.h * rate,
+            dk * o[0],
+            dk * o[1],
+            dk * o[2],
+            dk * o[3],
+            dk * o[4],
+            dk * o[5],
+            dh * v.x,
+            dh * v.y,
+            dh * v.z,
+        ]
+    }
+
+    /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the
+    /// masses at 1/100 of that weight.
+    fn error_norm(&self, e: &[f64; AREA_K]) -> f64 {
+        let dc = vec_at(e, T) - self.offset * e[MASS];
+        (dc.amax() * self.inv_size).max(0.01 * e[PLAIN].abs()).max(0.01 * e[MASS].abs())
+    }
+
+    fn magnitude(&self, value: &[f64; AREA_K]) -> f64 {
+        value[PLAIN].abs()
+    }
+
+    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
+        near_unresolved(self.features, points, size)
+    }
+}
+
+/// Values per point along the arc shared with neighbour j (unit-sphere length dα).
+const ARC_K: usize = 21;
+
+struct ArcIntegrand<'a, F> {
+    site: Vec3,
+    neighbour: Vec3,
+    density: &'a F,
+    ln_scale: f64,
+    features: &'a [DensityFeature],
+}
+
+impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
+    #[inline]
+    fn eval(&self, u: &Vec3) -> [f64; ARC_K] {
+        let s = u.dot(&self.site);
+        let v = u - self.site * s;
+        let kern = Kernel::new(s, v.norm());
+        let phi = self.density.sample(u, self.ln_scale).value;
+        let pj = tangent_part(&self.neighbour, u);
+        let (kphi, hphi) = (kern.k * phi, kern.h * phi);
+        let o = sym_outer(&v);
+        [
+            kphi * o[0],
+            kphi * o[1],
+            kphi * o[2],
+            kphi * o[3],
+            kphi * o[4],
+            kphi * o[5],
+            hphi * v.x,
+            hphi * v.y,
+            hphi * v.z,
+            kphi * v.x * pj.x,
+            kphi * v.x * pj.y,
+            kphi * v.x * pj.z,
+            kphi * v.y * pj.x,
+            kphi * v.y * pj.y,
+            kphi * v.y * pj.z,
+            kphi * v.z * pj.x,
+            kphi * v.z * pj.y,
+            kphi * v.z * pj.z,
+            hphi * pj.x,
+            hphi * pj.y,
+            hphi * pj.z,
+        ]
+    }
+
+    fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
+        e.iter().fold(0.0, |m, x| m.max(x.abs()))
+    }
+
+    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
+        near_unresolved(self.features, points, size)
+    }
+}
+
+/// Split fan triangles until every edge is at most `MAX_TRIANGLE_EDGE`.
+fn fan_triangles(cell: &GeodesicCell) -> Vec<[Vec3; 3]> {
+    let site = *cell.site();
+    let verts = cell.vertices();
+    let mut out = Vec::with_capacity(verts.len());
+    let mut todo: Vec<[Vec3; 3]> =
+        (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
+    while let Some(t) = todo.pop() {
+        let longest = [(0, 1), (1, 2), (2, 0)]
+            .iter()
+            .map(|&(i, j)| crate::geometry::angle_between(&t[i], &t[j]))
+            .fold(0.0, f64::max);
+        if longest > MAX_TRIANGLE_EDGE {
+            let [a, b, c] = t;
+            let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+            todo.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+        } else {
+            out.push(t);
+        }
+    }
+    out
+}
+
+/// Integrate one cell (eqs 11–15, 21–26) at time `t`.
+pub fn integrate_cell<D: Density>(
+    dome: &Hemisphere,
+    cell: &GeodesicCell,
+    density: &D,
+    t: f64,
+    what: Derivatives,
+    cfg: &QuadratureConfig,
+) -> CellIntegrals {
+    integrate_frozen(dome, cell, &density.freeze(dome.radius, t), what, cfg)
+}
+
+/// [`integrate_cell`] for a density already frozen at the instant of interest.
+pub fn integrate_frozen<F: FrozenDensity>(
+    dome: &Hemisphere,
+    cell: &GeodesicCell,
+    density: &F,
+    what: Derivatives,
+    cfg: &QuadratureConfig,
+) -> CellIntegrals {
+    let r = dome.radius;
+    let site = *cell.site();
+    let ln_scale = density.ln_scale_over(cell);
+    let size = cell.security_angle().max(1e-12);
+    let features = density.features_in(cell, ln_scale);
+    let mut f = AreaIntegrand {
+        site,
+        density,
+        ln_scale,
+        inv_size: 1.0 / size,
+        offset: Vec3::zeros(),
+        features: &features,
+    };
+
+    // First pass: every fan triangle once, for the tolerance's scale and T/m.
+    let regions: Vec<Region<AREA_K>> =
+        fan_triangles(cell).into_iter().map(|t| Region::new(t, 0, cfg.max_depth, &f)).collect();
+    let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
+    let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
+    if mass_est > DEGENERATE_MASS_RATIO * plain_est {
+        f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
+    }
+    let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
+    let (acc, triangles) =
+        integrate_regions(regions, &f, budget, cfg.max_depth, cfg.max_triangles as usize);
+
+    let plain = acc[PLAIN];
+    let m_hat = acc[MASS];
+    let t_hat = vec_at(&acc, T);
+    let degenerate = !(m_hat > DEGENERATE_MASS_RATIO * plain) || plain <= 0.0;
+    let m_eff =
+        if degenerate { (DEGENERATE_MASS_RATIO * plain).max(f64::MIN_POSITIVE) } else { m_hat };
+    let delta = t_hat * (r / m_eff);
+    let p = dome.point(&site);
+    let scale = ln_scale.exp();
+    let r2 = r * r;
+
+    let mut dc_dt = Vec3::zeros();
+    let mut dc_dp_self = Mat3::zeros();
+    let mut dc_dp_neighbours = Vec::new();
+    if what >= Derivatives::Time {
+        dc_dt = (vec_at(&acc, T_RATE) * r - delta * acc[MASS_RATE]) / m_eff;
+    }
+    if what == Derivatives::Full && !degenerate {
+        dc_dp_self = (-site * t_hat.transpose() + sym_matrix(&acc[K2..K2 + 6])
+            - (delta / r) * vec_at(&acc, B).transpose())
+            / m_hat;
+        let arcs: Vec<_> = cell.arcs().collect();
+        let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / arcs.len().max(1) as f64;
+        for nb in cell.neighbours() {
+            let g =
+                ArcIntegrand { site, neighbour: nb.unit, density, ln_scale, features: &features };
+            let mut sum = [0.0; ARC_K];
+            for arc in arcs.iter().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
+                let v =
+                    integrate_arc(&arc.start, &arc.end, &g, arc_budget * nb.chord, cfg.max_depth);
+                for (a, x) in sum.iter_mut().zip(v) {
+                    *a += x;
+                }
+            }
+            let gi = sym_matrix(&sum[0..6]);
+            let bi = vec_at(&sum, 6);
+            let gj = Mat3::from_row_slice(&sum[9..18]);
+            let bj = vec_at(&sum, 18);
+            let inv = 1.0 / (m_hat * nb.chord);
+            dc_dp_self += (gi - (delta / r) * bi.transpose()) * inv;
+            dc_dp_neighbours.push((nb.id, -(gj - (delta / r) * bj.transpose()) * inv));
+        }
+        dc_dp_neighbours.sort_by_key(|(id, _)| *id);
+    }
+
+    let mass = m_hat * r2 * scale;
+    let t_phys = t_hat * (r2 * scale);
+    CellIntegrals {
+        agent: cell.agent(),
+        site: p,
+        area: acc[AREA] * r2,
+        plain_mass: plain * r2 * scale,
+        mass,
+        sigma: p * mass + t_phys * r,
+        centroid: p + delta,
+        cost: acc[COST] * r2 * r2 * scale,
+        dc_dt,
+        dc_dp_self,
+        dc_dp_neighbours,
+        degenerate,
+        cost_gradient: -2.0 * r * t_phys,
+        triangles: u32::try_from(triangles).unwrap_or(u32::MAX),
+    }
+}

@@ -1,0 +1,479 @@
+//! Quadrature on the unit sphere: adaptive cubature over spherical triangles and
+//! Gauss–Kronrod rules along great-circle arcs, both with error estimates.
+//!
+//! A spherical triangle (a, b, c) is the radial projection of the planar triangle with
+//! the same corners: x(λ) = λ₀a + λ₁b + λ₂c, u = x/‖x‖, dΩ = det(a, b, c)/‖x‖³ dλ₁dλ₂.
+//! On it we apply the 16-point degree-8 rule of Dunavant (1985) and, on the same
+//! triangle, the 7-point degree-5 rule of Radon (1948); their difference is a
+//! (conservative) estimate of the error of the degree-8 result. Triangles whose
+//! estimate exceeds their share of the tolerance are split in four at the edge
+//! midpoints (exactly tiling the spherical triangle) and refined, up to `max_depth`.
+//! Arcs use Gauss 7 / Kronrod 15 with bisection.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoverageError, check_positive};
+use crate::geometry::Vec3;
+
+/// Accuracy of the cell integrals.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", default, deny_unknown_fields)]
+pub struct QuadratureConfig {
+    /// Relative tolerance: target error of the mass relative to the cell's ∫φ, and of
+    /// the centroid relative to the cell's size.
+    pub rel_tol: f64,
+    /// Maximum number of 4-way subdivisions of a fan triangle (or bisections of an arc).
+    pub max_depth: u32,
+    /// Most triangles added per cell by error-driven refinement (refinement forced by a
+    /// narrow hot spot is bounded by `max-depth` alone). Reached only where the density varies by
+    /// more than ~e^40 across a cell (a sharp hot spot, no floor, a cell far from it):
+    /// there the centroid is a boundary-layer limit and ~1e-3 of the cell is plenty.
+    pub max_triangles: u32,
+}
+
+impl Default for QuadratureConfig {
+    fn default() -> Self {
+        QuadratureConfig { rel_tol: 1e-8, max_depth: 10, max_triangles: 160 }
+    }
+}
+
+impl QuadratureConfig {
+    /// Errors name the field.
+    pub fn validate(&self) -> Result<(), CoverageError> {
+        check_positive("quadrature.rel-tol", self.rel_tol)?;
+        if self.max_triangles < 16 {
+            return Err(CoverageError::Invalid(format!(
+                "quadrature.max-triangles must be ≥ 16, got {}",
+                self.max_triangles
+            )));
+        }
+        if self.max_depth > 20 {
+            return Err(CoverageError::Invalid(format!(
+                "quadrature.max-depth must be ≤ 20, got {}",
+                self.max_depth
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Barycentric point (λ₀, λ₁, λ₂) and weight (weights sum to 1).
+type Node = ([f64; 3], f64);
+
+fn orbit3(a: f64, b: f64, w: f64, out: &mut Vec<Node>) {
+    out.push(([a, b, b], w));
+    out.push(([b, a, b], w));
+    out.push(([b, b, a], w));
+}
+
+fn orbit6(a: f64, b: f64, c: f64, w: f64, out: &mut Vec<Node>) {
+    for p in [[a, b, c], [a, c, b], [b, a, c], [b, c, a], [c, a, b], [c, b, a]] {
+        out.push((p, w));
+    }
+}
+
+/// Dunavant's degree-8 rule, 16 points.
+fn dunavant8() -> Vec<Node> {
+    let mut n = vec![([1.0 / 3.0; 3], 0.144_315_607_677_787)];
+    orbit3(0.081_414_823_414_554, 0.459_292_588_292_723, 0.095_091_634_267_285, &mut n);
+    orbit3(0.658_861_384_496_480, 0.170_569_307_751_760, 0.103_217_370_534_718, &mut n);
+    orbit3(0.898_905_543_365_938, 0.050_547_228_317_031, 0.032_458_497_623_198, &mut n);
+    orbit6(
+        0.008_394_777_409_958,
+        0.263_112_829_634_638,
+        0.728_492_392_955_404,
+        0.027_230_314_174_435,
+        &mut n,
+    );
+    n
+}
+
+/// Radon's degree-5 rule, 7 points.
+fn radon5() -> Vec<Node> {
+    let s15 = 15f64.sqrt();
+    let mut n = vec![([1.0 / 3.0; 3], 9.0 / 40.0)];
+    let (a1, w1) = ((6.0 - s15) / 21.0, (155.0 - s15) / 1200.0);
+    let (a2, w2) = ((6.0 + s15) / 21.0, (155.0 + s15) / 1200.0);
+    orbit3(1.0 - 2.0 * a1, a1, w1, &mut n);
+    orbit3(1.0 - 2.0 * a2, a2, w2, &mut n);
+    n
+}
+
+/// Gauss–Kronrod 7/15 on [−1, 1]: (node, Kronrod weight, Gauss weight or 0).
+const GK15: [(f64, f64, f64); 8] = [
+    (0.991_455_371_120_812_6, 0.022_935_322_010_529_22, 0.0),
+    (0.949_107_912_342_758_5, 0.063_092_092_629_978_55, 0.129_484_966_168_869_7),
+    (0.864_864_423_359_769_1, 0.104_790_010_322_250_2, 0.0),
+    (0.741_531_185_599_394_4, 0.140_653_259_715_525_9, 0.279_705_391_489_276_7),
+    (0.586_087_235_467_691_1, 0.169_004_726_639_267_9, 0.0),
+    (0.405_845_151_377_397_2, 0.190_350_578_064_785_4, 0.381_830_050_505_118_9),
+    (0.207_784_955_007_898_5, 0.204_432_940_075_298_9, 0.0),
+    (0.0, 0.209_482_141_084_727_8, 0.417_959_183_673_469_4),
+];
+
+/// Error of the higher-order result from the difference of the pair.
+///
+/// |high − low| measures the *lower* rule's error. The pairs here (degree 8/5 on
+/// triangles, 22/13 on arcs) have errors that scale like e_high ≈ e_low^1.5 relative to
+/// the integral's size, so we use the form of QUADPACK's estimate (QK21 et al.),
+/// `size · min(1, (c · |high − low| / size)^1.5)`, with c = 4 instead of QUADPACK's 200
+/// (calibrated on Gaussian hot spots: the degree-8 error was at most 2.5·e₅^1.5; the
+/// delivered centroid accuracy is checked against refined runs in `tests/accuracy.rs`
+/// for smooth and sharp densities, and reported by the benchmarks).
+fn estimated_error(diff: f64, size: f64) -> f64 {
+    if size <= 0.0 || !size.is_finite() {
+        return diff;
+    }
+    size * (4.0 * diff / size).powf(1.5).min(1.0)
+}
+
+/// The fixed rules, built once.
+#[derive(Debug, Clone)]
+pub(crate) struct Rules {
+    high: Vec<Node>,
+    low: Vec<Node>,
+}
+
+impl Rules {
+    pub fn get() -> &'static Rules {
+        static RULES: std::sync::OnceLock<Rules> = std::sync::OnceLock::new();
+        RULES.get_or_init(|| Rules { high: dunavant8(), low: radon5() })
+    }
+}
+
+/// A vector-valued integrand over unit directions.
+pub(crate) trait Integrand<const K: usize> {
+    /// Values at unit direction `u` (to be multiplied by the area or length element).
+    fn eval(&self, u: &Vec3) -> [f64; K];
+    /// The size of an error vector, in the units the tolerance is given in.
+    fn error_norm(&self, err: &[f64; K]) -> f64;
+    /// The magnitude of a value, in the same units (the `size` of [`estimated_error`]).
+    fn magnitude(&self, value: &[f64; K]) -> f64 {
+        self.error_norm(value)
+    }
+    /// A region that must be split before any rule is trusted on it: a 16-point rule
+    /// cannot see a hot spot narrower than its node spacing, and neither can its error
+    /// estimate. `points` are the corners (triangle) or ends (arc), `size` its largest
+    /// extent in radians.
+    fn must_split(&self, _points: &[Vec3], _size: f64) -> bool {
+        false
+    }
+}
+
+/// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
+fn extent(points: &[Vec3]) -> f64 {
+    let mut chord: f64 = 0.0;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            chord = chord.max((a - b).norm());
+        }
+    }
+    2.0 * (0.5 * chord).min(1.0).asin()
+}
+
+#[inline]
+fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
+    for (a, v) in acc.iter_mut().zip(x) {
+        *a += w * v;
+    }
+}
+
+fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f: &F) -> [f64; K] {
+    let det = tri[0].dot(&tri[1].cross(&tri[2]));
+    let mut acc = [0.0; K];
+    for (l, w) in rule {
+        let x = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
+        let n2 = x.norm_squared();
+        let n = n2.sqrt();
+        let u = x / n;
+        axpy(&mut acc, w * 0.5 * det / (n2 * n), &f.eval(&u));
+    }
+    acc
+}
+
+/// One triangle of a globally adaptive integration.
+#[derive(Debug, Clone)]
+pub(crate) struct Region<const K: usize> {
+    tri: [Vec3; 3],
+    /// Degree-8 value.
+    pub high: [f64; K],
+    /// Degree-8 minus degree-5 (zero for a forced region).
+    diff: [f64; K],
+    depth: u32,
+    /// Must be split before its value is trusted (see [`Integrand::must_split`]).
+    forced: bool,
+}
+
+impl<const K: usize> Region<K> {
+    pub(crate) fn new<F: Integrand<K>>(tri: [Vec3; 3], depth: u32, max_depth: u32, f: &F) -> Self {
+        let rules = Rules::get();
+        let high = apply_rule(&rules.high, &tri, f);
+        let forced = depth < max_depth && f.must_split(&tri, extent(&tri));
+        let diff = if forced {
+            [0.0; K]
+        } else {
+            let mut d = high;
+            axpy(&mut d, -1.0, &apply_rule(&rules.low, &tri, f));
+            d
+        };
+        Region { tri, high, diff, depth, forced }
+    }
+
+    fn error<F: Integrand<K>>(&self, f: &F) -> f64 {
+        if self.forced {
+            f64::INFINITY
+        } else {
+            estimated_error(f.error_norm(&self.diff), f.magnitude(&self.high))
+        }
+    }
+}
+
+#[derive(Debug, PartialEq)]
+struct ByError(f64, usize);
+impl Eq for ByError {}
+impl PartialOrd for ByError {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for ByError {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// Globally adaptive ∫ f dΩ over a set of spherical triangles: always split the
+/// triangle with the largest estimated error (forced ones first) until the total
+/// estimate is within `tol`, no triangle may be split further (`max_depth`), or
+/// `max_regions` triangles have been added by error-driven splits. Returns the integral and the number of
+/// triangles evaluated.
+pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
+    mut regions: Vec<Region<K>>,
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+    max_regions: usize,
+) -> ([f64; K], usize) {
+    let mut evaluated = regions.len();
+    let errors: Vec<f64> = regions.iter().map(|r| r.error(f)).collect();
+    let mut total_err: f64 = errors.iter().filter(|e| e.is_finite()).sum();
+    let mut forced = errors.iter().filter(|e| e.is_infinite()).count();
+    let sum_values = |regions: &[Region<K>], alive: &[bool]| {
+        let mut acc = [0.0; K];
+        for (r, _) in regions.iter().zip(alive).filter(|(_, a)| **a) {
+            axpy(&mut acc, 1.0, &r.high);
+        }
+        acc
+    };
+    if forced == 0 && total_err <= tol {
+        let alive = vec![true; regions.len()];
+        return (sum_values(&regions, &alive), evaluated);
+    }
+    let mut heap: std::collections::BinaryHeap<ByError> =
+        errors.iter().enumerate().map(|(i, &e)| ByError(e, i)).collect();
+    let mut alive = vec![true; regions.len()];
+    // Forced splits are bounded by geometry (and max_depth); `max_regions` caps the
+    // splits driven by the error estimate.
+    let mut estimated_splits = 0usize;
+    while forced > 0 || (total_err > tol && estimated_splits + 4 <= max_regions) {
+        let Some(ByError(err, idx)) = heap.pop() else { break };
+        if regions[idx].depth >= max_depth {
+            continue; // cannot split: its value and error stay
+        }
+        if err.is_infinite() {
+            forced -= 1;
+        } else {
+            total_err -= err;
+            estimated_splits += 4;
+        }
+        alive[idx] = false;
+        let [a, b, c] = regions[idx].tri;
+        let depth = regions[idx].depth + 1;
+        let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+        for child in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+            let r = Region::new(child, depth, max_depth, f);
+            let e = r.error(f);
+            if e.is_infinite() {
+                forced += 1;
+            } else {
+                total_err += e;
+            }
+            heap.push(ByError(e, regions.len()));
+            regions.push(r);
+            alive.push(true);
+        }
+        evaluated += 4;
+    }
+    (sum_values(&regions, &alive), evaluated)
+}
+
+/// ∫ f dΩ over one spherical triangle (counter-clockwise unit vectors) to an absolute
+/// error `tol`.
+#[cfg(test)]
+pub(crate) fn integrate_triangle<const K: usize, F: Integrand<K>>(
+    tri: [Vec3; 3],
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+) -> ([f64; K], usize) {
+    integrate_regions(vec![Region::new(tri, 0, max_depth, f)], f, tol, max_depth, usize::MAX)
+}
+
+/// ∫ f dα along the minor great-circle arc from `a` to `b` (unit vectors), adaptively
+/// to an absolute error `tol`; α is arc length on the unit sphere.
+pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
+    a: &Vec3,
+    b: &Vec3,
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+) -> [f64; K] {
+    let angle = a.cross(b).norm().atan2(a.dot(b));
+    if angle <= 0.0 {
+        return [0.0; K];
+    }
+    let side = (b - a * a.dot(b)).normalize();
+    arc_segment(a, &side, 0.0, angle, f, tol, max_depth)
+}
+
+fn arc_segment<const K: usize, F: Integrand<K>>(
+    a: &Vec3,
+    side: &Vec3,
+    from: f64,
+    to: f64,
+    f: &F,
+    tol: f64,
+    depth: u32,
+) -> [f64; K] {
+    let half = 0.5 * (to - from);
+    let mid = 0.5 * (to + from);
+    let ends = [a * from.cos() + side * from.sin(), a * to.cos() + side * to.sin()];
+    if depth > 0 && f.must_split(&ends, to - from) {
+        let mut left = arc_segment(a, side, from, mid, f, tol / 2.0, depth - 1);
+        axpy(&mut left, 1.0, &arc_segment(a, side, mid, to, f, tol / 2.0, depth - 1));
+        return left;
+    }
+    let mut kronrod = [0.0; K];
+    let mut gauss = [0.0; K];
+    for &(x, wk, wg) in &GK15 {
+        let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
+        for &s in nodes {
+            let t = mid + half * s;
+            let u = a * t.cos() + side * t.sin();
+            let v = f.eval(&u);
+            axpy(&mut kronrod, wk * half, &v);
+            if wg != 0.0 {
+                axpy(&mut gauss, wg * half, &v);
+            }
+        }
+    }
+    if depth == 0 {
+        return kronrod;
+    }
+    let mut diff = kronrod;
+    axpy(&mut diff, -1.0, &gauss);
+    if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {
+        return kronrod;
+    }
+    let mut left = arc_segment(a, side, from, mid, f, tol / 2.0, depth - 1);
+    axpy(&mut left, 1.0, &arc_segment(a, side, mid, to, f, tol / 2.0, depth - 1));
+    left
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// ∫_T λ₁^i λ₂^j over the reference triangle = i! j! / (i + j + 2)!.
+    fn exact_monomial(i: u32, j: u32) -> f64 {
+        let fact = |n: u32| (1..=n).map(f64::from).product::<f64>();
+        fact(i) * fact(j) / fact(i + j + 2)
+    }
+
+    fn check_degree(rule: &[Node], degree: u32) {
+        let total: f64 = rule.iter().map(|(_, w)| w).sum();
+        assert!((total - 1.0).abs() < 1e-14, "weights sum to {total}");
+        for i in 0..=degree {
+            for j in 0..=(degree - i) {
+                let q: f64 = rule
+                    .iter()
+                    .map(|(l, w)| 0.5 * w * l[1].powi(i as i32) * l[2].powi(j as i32))
+                    .sum();
+                let e = exact_monomial(i, j);
+                assert!((q - e).abs() < 1e-14, "monomial ({i},{j}): {q} vs {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn dunavant8_is_exact_to_degree_8() {
+        check_degree(&dunavant8(), 8);
+    }
+
+    #[test]
+    fn radon5_is_exact_to_degree_5() {
+        check_degree(&radon5(), 5);
+    }
+
+    #[test]
+    fn gauss_kronrod_nodes_are_exact() {
+        // Kronrod 15: degree 22; Gauss 7: degree 13.
+        for p in 0..=22 {
+            let exact = if p % 2 == 1 { 0.0 } else { 2.0 / (p as f64 + 1.0) };
+            let mut k = 0.0;
+            let mut g = 0.0;
+            for &(x, wk, wg) in &GK15 {
+                let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
+                for &s in nodes {
+                    k += wk * s.powi(p);
+                    g += wg * s.powi(p);
+                }
+            }
+            assert!((k - exact).abs() < 1e-14, "kronrod degree {p}: {k}");
+            if p <= 13 {
+                assert!((g - exact).abs() < 1e-14, "gauss degree {p}: {g}");
+            }
+        }
+    }
+
+    struct Poly;
+    impl Integrand<2> for Poly {
+        fn eval(&self, u: &Vec3) -> [f64; 2] {
+            [1.0, (3.0 * u.z).exp()]
+        }
+        fn error_norm(&self, err: &[f64; 2]) -> f64 {
+            err[0].abs().max(err[1].abs())
+        }
+    }
+
+    #[test]
+    fn octant_area_and_an_exponential_moment() {
+        let tri = [Vec3::x(), Vec3::y(), Vec3::z()];
+        let (v, _) = integrate_triangle(tri, &Poly, 1e-13, 10);
+        assert!((v[0] - PI / 2.0).abs() < 1e-12, "{}", v[0]);
+        // ∫ e^{3z} over the octant = (π/2) ∫_0^1 e^{3z} dz = (π/2)(e³ − 1)/3
+        let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
+        assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
+    }
+
+    #[test]
+    fn arc_length_and_moment() {
+        let a = Vec3::x();
+        let b = Vec3::new(0.0, 0.6, 0.8);
+        let v = integrate_arc(&a, &b, &Poly, 1e-13, 10);
+        assert!((v[0] - PI / 2.0).abs() < 1e-13);
+        // along the arc z = 0.8 sin t, t ∈ [0, π/2]: ∫ e^{2.4 sin t} dt
+        let n = 200_000;
+        let h = PI / 2.0 / n as f64;
+        let reference: f64 = (0..n).map(|i| (2.4 * ((i as f64 + 0.5) * h).sin()).exp() * h).sum();
+        assert!((v[1] - reference).abs() < 1e-9, "{} vs {reference}", v[1]);
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(QuadratureConfig::default().validate().is_ok());
+        let bad = QuadratureConfig { rel_tol: 0.0, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("rel-tol"));
+    }
+}
