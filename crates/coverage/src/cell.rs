@@ -412,7 +412,7 @@ mod tests {
             (0..6).map(|k| (k + 1, at(&d, 0.8, k as f64 * PI / 3.0))).collect();
         let cell = GeodesicCell::build(&d, 0, &p, &ring).unwrap();
         assert_eq!(cell.neighbour_ids(), vec![1, 2, 3, 4, 5, 6]);
-        assert_eq!(cell.angular_distance_to(&Vec3::z()), 0.0);
+        assert!(cell.angular_distance_to(&Vec3::z()).abs() < 1e-300);
         // straight toward neighbour 1: the bisector is at polar 0.4
         let toward = Spherical { polar: 1.0, azimuth: 0.0 }.unit();
         assert!((cell.angular_distance_to(&toward) - 0.6).abs() < 1e-12);

@@ -62,6 +62,8 @@ pub struct CellIntegrals {
     pub agent: u32,
     /// p_i (world).
     pub site: Vec3,
+    /// u_i: the dome's outward unit normal at p_i.
+    pub normal: Vec3,
     /// Area of V_i (m²).
     pub area: f64,
     /// ∫_{V_i} φ dq.
@@ -325,7 +327,9 @@ pub fn integrate_frozen<F: FrozenDensity>(
     let plain = acc[PLAIN];
     let m_hat = acc[MASS];
     let t_hat = vec_at(&acc, T);
-    let degenerate = !(m_hat > DEGENERATE_MASS_RATIO * plain) || plain <= 0.0;
+    let healthy = plain > 0.0
+        && m_hat.partial_cmp(&(DEGENERATE_MASS_RATIO * plain)) == Some(std::cmp::Ordering::Greater);
+    let degenerate = !healthy;
     let m_eff =
         if degenerate { (DEGENERATE_MASS_RATIO * plain).max(f64::MIN_POSITIVE) } else { m_hat };
     let delta = t_hat * (r / m_eff);
@@ -372,6 +376,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
     CellIntegrals {
         agent: cell.agent(),
         site: p,
+        normal: site,
         area: acc[AREA] * r2,
         plain_mass: plain * r2 * scale,
         mass,

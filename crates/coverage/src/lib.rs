@@ -8,6 +8,11 @@
 //! * [`geometry`]: the dome, projection, geodesic distance (eq 8), spherical coordinates.
 //! * [`cell`]: the geodesic Voronoi cell of one agent (eq 2), its arcs and neighbours.
 //! * [`density`]: φ(q, t) and ∂φ/∂t: Gaussian hot spots (eqs 28–29), floor, uniform.
+//! * [`quadrature`]: adaptive cubature on spherical triangles and arcs.
+//! * [`integrals`]: σ_i, m_i, c_i, ∂c_i/∂t, ∂c_i/∂p_i, ∂c_i/∂p_j (eqs 11–26).
+//! * [`laws`]: Lloyd, TVD-D0/D1/Dn/C, tangent TVD-D1, normal term, eq 17.
+//! * [`swarm`]: the whole swarm at once, parallel, for the simulator.
+//! * [`metrics`]: E_S, E_CVT, H (section IV).
 //!
 //! # Example
 //! ```
@@ -22,7 +27,11 @@ pub mod cell;
 pub mod density;
 pub mod error;
 pub mod geometry;
+mod grid;
 pub mod integrals;
+pub mod laws;
+pub mod metrics;
 pub mod quadrature;
+pub mod swarm;
 
 pub use error::CoverageError;

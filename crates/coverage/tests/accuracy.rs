@@ -2,6 +2,8 @@
 //! (against a refined run), for a smooth and for a sharp density, and its time
 //! derivative and Jacobians to 1e-6.
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use cinedome_coverage::density::{DensityField, Hotspot};

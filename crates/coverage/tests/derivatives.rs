@@ -1,6 +1,8 @@
 //! Central finite differences against the analytic derivatives: ∂H/∂p_i = 2m_i(p_i − c_i)
 //! (eq 16), ∂c_i/∂t (eq 21), ∂c_i/∂p_i (eq 22) and ∂c_i/∂p_j (eq 23).
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use cinedome_coverage::geometry::Vec3;

@@ -1,5 +1,5 @@
 //! Shared fixtures for the coverage tests: seeded random swarms and densities.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used)]
 
 use cinedome_coverage::cell::GeodesicCell;
 use cinedome_coverage::density::{DensityField, Hotspot};

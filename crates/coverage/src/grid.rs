@@ -1,0 +1,91 @@
+//! A uniform 3D grid over unit vectors, for finding every site within a chord radius.
+//!
+//! Built by counting sort in O(N); a query visits the bins overlapping the cube around
+//! the query point. The swarm path gathers candidates in growing shells until the cell's
+//! security radius is covered (see [`crate::cell`]).
+
+use crate::geometry::Vec3;
+
+#[derive(Debug, Clone)]
+pub(crate) struct UnitGrid {
+    dim: usize,
+    inv_h: f64,
+    /// start[b]..start[b+1] index `order` for bin b.
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl UnitGrid {
+    /// A grid with ~3 sites per occupied bin.
+    pub fn new(units: &[Vec3]) -> Self {
+        let n = units.len().max(1) as f64;
+        let h = (6.0 * std::f64::consts::PI / n).sqrt().clamp(2.0 / 128.0, 2.0);
+        let dim = (2.0 / h).ceil().max(1.0) as usize;
+        let inv_h = dim as f64 / 2.0;
+        let bins = dim * dim * dim;
+        let mut count = vec![0u32; bins + 1];
+        let keys: Vec<usize> = units.iter().map(|u| Self::key(dim, inv_h, u)).collect();
+        for &k in &keys {
+            count[k + 1] += 1;
+        }
+        for b in 0..bins {
+            count[b + 1] += count[b];
+        }
+        let mut fill = count.clone();
+        let mut order = vec![0u32; units.len()];
+        for (i, &k) in keys.iter().enumerate() {
+            order[fill[k] as usize] = i as u32;
+            fill[k] += 1;
+        }
+        UnitGrid { dim, inv_h, start: count, order }
+    }
+
+    fn coord(dim: usize, inv_h: f64, x: f64) -> usize {
+        (((x + 1.0) * inv_h).floor().max(0.0) as usize).min(dim - 1)
+    }
+
+    fn key(dim: usize, inv_h: f64, u: &Vec3) -> usize {
+        let (i, j, k) = (
+            Self::coord(dim, inv_h, u.x),
+            Self::coord(dim, inv_h, u.y),
+            Self::coord(dim, inv_h, u.z),
+        );
+        (i * dim + j) * dim + k
+    }
+
+    /// Every site with `inner < ‖u_j − u‖ ≤ outer`, as (index, chord²).
+    pub fn shell(
+        &self,
+        units: &[Vec3],
+        u: &Vec3,
+        inner: f64,
+        outer: f64,
+        out: &mut Vec<(u32, f64)>,
+    ) {
+        let (inner2, outer2) = (if inner < 0.0 { -1.0 } else { inner * inner }, outer * outer);
+        if outer >= 2.0 {
+            for (j, v) in units.iter().enumerate() {
+                let d2 = (v - u).norm_squared();
+                if d2 > inner2 && d2 <= outer2 {
+                    out.push((j as u32, d2));
+                }
+            }
+            return;
+        }
+        let lo = |x: f64| Self::coord(self.dim, self.inv_h, x - outer);
+        let hi = |x: f64| Self::coord(self.dim, self.inv_h, x + outer);
+        for i in lo(u.x)..=hi(u.x) {
+            for j in lo(u.y)..=hi(u.y) {
+                let row = (i * self.dim + j) * self.dim;
+                let (k0, k1) = (row + lo(u.z), row + hi(u.z));
+                let (s, e) = (self.start[k0] as usize, self.start[k1 + 1] as usize);
+                for &idx in &self.order[s..e] {
+                    let d2 = (units[idx as usize] - u).norm_squared();
+                    if d2 > inner2 && d2 <= outer2 {
+                        out.push((idx, d2));
+                    }
+                }
+            }
+        }
+    }
+}

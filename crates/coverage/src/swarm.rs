@@ -1,0 +1,270 @@
+//! The whole swarm at once (the simulator's path): every cell, every integral, and the
+//! velocities of every law, fast for 10,000+ agents.
+//!
+//! Candidates come from a uniform grid over the sites' unit vectors. Each cell starts
+//! from the chord radius that sufficed last step (or ~2.5 mean spacings) and grows it in
+//! shells until no uncovered agent can cut the cell (the security radius of
+//! [`crate::cell`]): the result is exact, whatever the distribution. Cells and
+//! integrals are computed in parallel (rayon) when the `parallel` feature is on.
+
+use crate::cell::GeodesicCell;
+use crate::density::Density;
+use crate::error::CoverageError;
+use crate::geometry::{Hemisphere, Vec3, tangent_part};
+use crate::grid::UnitGrid;
+use crate::integrals::{CellIntegrals, Derivatives, integrate_frozen};
+use crate::laws::{Gains, Law, compose, normal_term, tracking_term};
+use crate::quadrature::QuadratureConfig;
+
+/// Whole-swarm evaluation with a warm start across steps.
+#[derive(Debug, Clone, Default)]
+pub struct SwarmEvaluator {
+    cfg: QuadratureConfig,
+    /// Chord radius that covered each agent's cell last time.
+    last_radius: Vec<f64>,
+}
+
+/// Cells and integrals of every agent (agent ids are indices).
+#[derive(Debug, Clone)]
+pub struct SwarmEvaluation {
+    pub cells: Vec<GeodesicCell>,
+    pub integrals: Vec<CellIntegrals>,
+}
+
+fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        (0..n).into_par_iter().map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (0..n).map(f).collect()
+    }
+}
+
+/// The cell of site `i` among `units`, growing the candidate radius from `start`.
+/// Returns the cell and the radius that covered it.
+pub(crate) fn cell_from_grid(
+    grid: &UnitGrid,
+    units: &[Vec3],
+    i: usize,
+    start: f64,
+) -> Result<(GeodesicCell, f64), CoverageError> {
+    let site = units[i];
+    let mut cell = GeodesicCell::hemisphere(i as u32, site);
+    let mut shell = Vec::with_capacity(32);
+    let (mut inner, mut outer) = (-1.0, start.min(2.0));
+    loop {
+        shell.clear();
+        grid.shell(units, &site, inner, outer, &mut shell);
+        shell.sort_by(|a, b| a.1.total_cmp(&b.1));
+        for &(j, _) in &shell {
+            if j as usize != i {
+                cell.clip(j, units[j as usize])?;
+            }
+        }
+        let r = cell.security_angle();
+        let needed =
+            if r >= std::f64::consts::FRAC_PI_2 { 2.0 } else { 2.0 * r.sin() * (1.0 + 1e-9) };
+        if outer >= needed || outer >= 2.0 {
+            return Ok((cell, needed));
+        }
+        inner = outer;
+        outer = needed.max(outer * 1.5).min(2.0);
+    }
+}
+
+impl SwarmEvaluator {
+    pub fn new(cfg: QuadratureConfig) -> Self {
+        SwarmEvaluator { cfg, last_radius: Vec::new() }
+    }
+
+    /// The quadrature settings.
+    pub fn config(&self) -> &QuadratureConfig {
+        &self.cfg
+    }
+
+    /// Geodesic Voronoi cells of all agents (exact; candidates from a grid).
+    pub fn cells(
+        &mut self,
+        dome: &Hemisphere,
+        positions: &[Vec3],
+    ) -> Result<Vec<GeodesicCell>, CoverageError> {
+        if positions.is_empty() {
+            return Err(CoverageError::EmptySwarm);
+        }
+        let units = positions
+            .iter()
+            .enumerate()
+            .map(|(i, x)| dome.agent_direction(i as u32, x))
+            .collect::<Result<Vec<_>, _>>()?;
+        let grid = UnitGrid::new(&units);
+        let default_start = 2.5 * (2.0 * std::f64::consts::PI / units.len() as f64).sqrt();
+        if self.last_radius.len() != units.len() {
+            self.last_radius = vec![default_start; units.len()];
+        }
+        let last = &self.last_radius;
+        let results = par_map(units.len(), |i| cell_from_grid(&grid, &units, i, last[i] * 1.1));
+        let mut cells = Vec::with_capacity(units.len());
+        for (i, r) in results.into_iter().enumerate() {
+            let (cell, radius) = r?;
+            self.last_radius[i] = radius;
+            cells.push(cell);
+        }
+        Ok(cells)
+    }
+
+    /// Cells and integrals of every agent at time `t`.
+    pub fn evaluate<D: Density>(
+        &mut self,
+        dome: &Hemisphere,
+        positions: &[Vec3],
+        density: &D,
+        t: f64,
+        what: Derivatives,
+    ) -> Result<SwarmEvaluation, CoverageError> {
+        dome.validate()?;
+        let cells = self.cells(dome, positions)?;
+        let frozen = density.freeze(dome.radius, t);
+        let cfg = self.cfg;
+        let integrals =
+            par_map(cells.len(), |i| integrate_frozen(dome, &cells[i], &frozen, what, &cfg));
+        Ok(SwarmEvaluation { cells, integrals })
+    }
+}
+
+impl SwarmEvaluation {
+    /// (∂C/∂P) y for a stacked vector y (one 3-vector per agent).
+    pub fn jacobian_times(&self, y: &[Vec3]) -> Vec<Vec3> {
+        par_map(self.integrals.len(), |i| {
+            let c = &self.integrals[i];
+            let mut out = c.dc_dp_self * y[i];
+            for (j, block) in &c.dc_dp_neighbours {
+                out += block * y[*j as usize];
+            }
+            out
+        })
+    }
+
+    /// u_{i,t} of every agent under `law` (see [`crate::laws`]).
+    pub fn tangential_velocities(&self, law: Law, kappa: f64) -> Result<Vec<Vec3>, CoverageError> {
+        let w: Vec<Vec3> = self.integrals.iter().map(|c| tracking_term(c, kappa)).collect();
+        Ok(match law {
+            Law::Lloyd => self.integrals.iter().map(|c| c.centroid_offset() * kappa).collect(),
+            Law::TvdD0 => w,
+            Law::TvdD1 => add(&w, &self.jacobian_times(&w)),
+            Law::TvdD1Tangent => {
+                let d1 = add(&w, &self.jacobian_times(&w));
+                d1.iter().zip(&self.integrals).map(|(u, c)| tangent_part(&c.normal, u)).collect()
+            }
+            Law::TvdDn { hops } => {
+                let mut term = w.clone();
+                let mut sum = w;
+                for _ in 0..hops {
+                    term = self.jacobian_times(&term);
+                    sum = add(&sum, &term);
+                }
+                sum
+            }
+            Law::TvdC => self.solve_centralized(&w)?,
+        })
+    }
+
+    /// Solve (I − ∂C/∂P) y = w by BiCGSTAB (eq 19).
+    fn solve_centralized(&self, w: &[Vec3]) -> Result<Vec<Vec3>, CoverageError> {
+        let apply = |y: &[Vec3]| sub(y, &self.jacobian_times(y));
+        let dot = |a: &[Vec3], b: &[Vec3]| a.iter().zip(b).map(|(x, y)| x.dot(y)).sum::<f64>();
+        let norm_w = dot(w, w).sqrt();
+        if norm_w == 0.0 {
+            return Ok(w.to_vec());
+        }
+        let mut x = w.to_vec(); // D0 as the first guess
+        let mut r = sub(w, &apply(&x));
+        let r0 = r.clone();
+        let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+        let mut v = vec![Vec3::zeros(); w.len()];
+        let mut p = v.clone();
+        for _ in 0..500 {
+            if dot(&r, &r).sqrt() <= 1e-10 * norm_w {
+                return Ok(x);
+            }
+            let rho_new = dot(&r0, &r);
+            if rho_new.abs() < 1e-300 {
+                break;
+            }
+            let beta = (rho_new / rho) * (alpha / omega);
+            rho = rho_new;
+            p = r
+                .iter()
+                .zip(&p)
+                .zip(&v)
+                .map(|((ri, pi), vi)| ri + (pi - vi * omega) * beta)
+                .collect();
+            v = apply(&p);
+            alpha = rho / dot(&r0, &v);
+            let s: Vec<Vec3> = r.iter().zip(&v).map(|(ri, vi)| ri - vi * alpha).collect();
+            let t = apply(&s);
+            let tt = dot(&t, &t);
+            omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
+            for i in 0..x.len() {
+                x[i] += p[i] * alpha + s[i] * omega;
+            }
+            r = s.iter().zip(&t).map(|(si, ti)| si - ti * omega).collect();
+            if omega == 0.0 {
+                break;
+            }
+        }
+        if dot(&r, &r).sqrt() <= 1e-8 * norm_w {
+            Ok(x)
+        } else {
+            Err(CoverageError::Invalid(
+                "tvd-c: (I − ∂C/∂P) y = w did not converge (the centralized law is undefined here)"
+                    .into(),
+            ))
+        }
+    }
+}
+
+fn add(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
+fn sub(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {
+    a.iter().zip(b).map(|(x, y)| x - y).collect()
+}
+
+/// ẋ_i of every agent (eq 17): the law's tangential term scaled to each agent's own
+/// radius r_i (same angular rate on a dome of radius r_i), the normal term (eq 18)
+/// toward r_i, and the target's velocity, saturated at `max_speed`
+/// (see [`crate::laws::compose`]).
+#[allow(clippy::too_many_arguments)]
+pub fn velocities(
+    dome: &Hemisphere,
+    positions: &[Vec3],
+    eval: &SwarmEvaluation,
+    law: Law,
+    gains: Gains,
+    radii: &[f64],
+    target_velocity: Vec3,
+    max_speed: f64,
+) -> Result<Vec<Vec3>, CoverageError> {
+    if radii.len() != positions.len() || eval.integrals.len() != positions.len() {
+        return Err(CoverageError::Invalid(format!(
+            "velocities: {} positions, {} radii, {} cells",
+            positions.len(),
+            radii.len(),
+            eval.integrals.len()
+        )));
+    }
+    let tangential = eval.tangential_velocities(law, gains.kappa)?;
+    Ok(positions
+        .iter()
+        .zip(radii)
+        .zip(tangential)
+        .map(|((x, &r_i), u_t)| {
+            let u_n = normal_term(dome, x, r_i, gains.kappa_n);
+            compose(u_t * (r_i / dome.radius), u_n, target_velocity, max_speed)
+        })
+        .collect())
+}
