@@ -110,6 +110,19 @@ pub enum TrajectoryCommand {
         #[arg(long)]
         bounce: bool,
     },
+    /// Relay a MAVLink tracker carried by the subject (GLOBAL_POSITION_INT), predicted
+    /// at constant velocity.
+    Mavlink {
+        /// MAVLink connection, e.g. udpin:127.0.0.1:14550.
+        #[arg(long, value_parser = |s: &str| cinedome_operator::relay::connection(s))]
+        connection: cinedome_mav::address::Address,
+        /// World ENU origin LAT,LON,ALT (degrees, degrees, m AMSL), as the agents'.
+        #[arg(long, value_parser = |s: &str| cinedome_operator::relay::origin(s), allow_hyphen_values = true)]
+        origin: cinedome_mav::Geodetic,
+        /// Only fixes from this MAVLink system id.
+        #[arg(long)]
+        sysid: Option<u8>,
+    },
     /// Timestamped waypoints from a TOML or CSV file (t,x,y,z).
     Waypoints {
         file: PathBuf,
@@ -272,10 +285,39 @@ fn pulse(s: &str) -> Result<(f64, f64), String> {
     Ok((a, f))
 }
 
+/// Where the target comes from.
+#[derive(Debug, Clone)]
+pub enum TargetSource {
+    Trajectory(Trajectory),
+    Relay {
+        connection: cinedome_mav::address::Address,
+        origin: cinedome_mav::Geodetic,
+        sysid: Option<u8>,
+    },
+}
+
 impl TargetArgs {
+    /// The target's source (validated; waypoint files are read here).
+    pub fn source(&self) -> cinedome_operator::Result<TargetSource> {
+        if let TrajectoryCommand::Mavlink { connection, origin, sysid } = &self.path {
+            return Ok(TargetSource::Relay {
+                connection: connection.clone(),
+                origin: *origin,
+                sysid: *sysid,
+            });
+        }
+        self.trajectory().map(TargetSource::Trajectory)
+    }
+
     /// The trajectory (validated; waypoint files are read here).
     pub fn trajectory(&self) -> cinedome_operator::Result<Trajectory> {
         let t = match &self.path {
+            TrajectoryCommand::Mavlink { .. } => {
+                return Err(cinedome_operator::OperatorError::invalid(
+                    "target",
+                    "a MAVLink relay is not a trajectory",
+                ));
+            }
             TrajectoryCommand::Fixed { position } => Trajectory::Fixed { position: *position },
             TrajectoryCommand::Circle { center, radius, period, clockwise } => Trajectory::Circle {
                 center: *center,
@@ -497,6 +539,37 @@ mod tests {
         let Command::Target(t) = cli.command else { panic!("not target") };
         let e = t.trajectory().unwrap_err().to_string();
         assert!(e.contains("wp.csv") && e.contains("not a number"), "{e}");
+    }
+
+    #[test]
+    fn mavlink_relay_arguments() {
+        let cli = parse(&[
+            "target",
+            "mavlink",
+            "--connection",
+            "udpin:127.0.0.1:14550",
+            "--origin",
+            "47.39,-8.54,488",
+            "--sysid",
+            "7",
+        ])
+        .unwrap();
+        let Command::Target(t) = cli.command else { panic!("not target") };
+        let TargetSource::Relay { origin, sysid, .. } = t.source().unwrap() else {
+            panic!("not a relay")
+        };
+        assert!((origin.lon_deg + 8.54).abs() < 1e-12);
+        assert_eq!(sysid, Some(7));
+        let e = parse(&[
+            "target",
+            "mavlink",
+            "--connection",
+            "udpin:127.0.0.1:1",
+            "--origin",
+            "95,0,0",
+        ])
+        .unwrap_err();
+        assert!(e.to_string().contains("latitude"), "{e}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use cinedome_operator::edit::{self, Edit};
 use cinedome_operator::net::{self, NetOptions};
 use cinedome_operator::shots::ShotLibrary;
 use cinedome_operator::status::{SwarmTracker, render};
-use cinedome_operator::{command, holder, live, record, runner};
+use cinedome_operator::{command, holder, live, record, relay, runner};
 use cinedome_wire::Keys;
 use clap::Parser;
 use tracing_subscriber::EnvFilter;
@@ -39,15 +39,9 @@ fn main() -> Result<()> {
 /// The validated work of one invocation.
 enum Plan {
     Serve,
-    Target(
-        cinedome_operator::trajectory::Trajectory,
-        cinedome_operator::runner::TargetOptions,
-        Option<f64>,
-    ),
+    Target(cli::TargetSource, cinedome_operator::runner::TargetOptions, Option<f64>),
     Edit(Edit),
-    List {
-        json: bool,
-    },
+    List { json: bool },
     ShotList(ShotLibrary),
     Swarm,
     Status,
@@ -60,7 +54,7 @@ impl Plan {
         Keys::new(&cli.swarm)?;
         Ok(match &cli.command {
             Command::Serve => Plan::Serve,
-            Command::Target(t) => Plan::Target(t.trajectory()?, t.options()?, t.duration),
+            Command::Target(t) => Plan::Target(t.source()?, t.options()?, t.duration),
             Command::Hotspot(h) => match h {
                 HotspotCommand::Add(v) => Plan::Edit(Edit::Add(v.spec()?)),
                 HotspotCommand::Move { id, values } => {
@@ -145,8 +139,24 @@ async fn dispatch(
             eprintln!("holding the state of swarm {} (Ctrl-C to stop)", cli.swarm);
             holder::serve(session, keys, stop_after(None)).await?;
         }
-        (Plan::Target(traj, opts, duration), _) => {
-            let n = runner::run(session, keys, &traj, &opts, stop_after(duration)).await?;
+        (Plan::Target(source, opts, duration), _) => {
+            let n = match source {
+                cli::TargetSource::Trajectory(traj) => {
+                    runner::run(session, keys, &traj, &opts, stop_after(duration)).await?
+                }
+                cli::TargetSource::Relay { connection, origin, sysid } => {
+                    relay::run(
+                        session,
+                        keys,
+                        &connection,
+                        &origin,
+                        sysid,
+                        &opts,
+                        stop_after(duration),
+                    )
+                    .await?
+                }
+            };
             println!("published {n} target messages");
         }
         (Plan::Edit(e), _) => {

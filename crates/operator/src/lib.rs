@@ -15,7 +15,8 @@
 //! The pure layers above read no clock and do no I/O beyond reading the files they are
 //! given. The Zenoh drivers: [`net`] (sessions, puts, queries), [`holder`] (`serve`, the
 //! state holder), [`runner`] (`target`), [`edit`] (`hotspot`, `shot`), [`command`]
-//! (`swarm`), [`live`] (`status`), [`record`] (`record`, `replay`).
+//! (`swarm`), [`live`] (`status`), [`record`] (`record`, `replay`), [`relay`] (`target
+//! mavlink`, a MAVLink tracker carried by the subject).
 
 pub mod command;
 pub mod edit;
@@ -25,6 +26,7 @@ pub mod live;
 pub mod net;
 pub mod parse;
 pub mod record;
+pub mod relay;
 pub mod runner;
 pub mod scene;
 pub mod shots;
