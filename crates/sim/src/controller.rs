@@ -48,6 +48,11 @@ pub trait Controller {
 
     /// The tessellation of the last [`Controller::step`], if any.
     fn snapshot(&self) -> Option<Snapshot>;
+
+    /// Seconds spent so far in each internal phase (for the run's time profile).
+    fn phases(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// Positions for the coverage math: an agent below the dome's equator (the math rejects

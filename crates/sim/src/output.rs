@@ -1,6 +1,7 @@
 //! What a run leaves in its output directory: `metrics.csv`, `summary.json`, and the
 //! figures (`fig3-metrics`, `fig4-trajectories`, `fig4-snapshot`, each `.svg` + `.png`).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -32,6 +33,8 @@ pub struct Summary {
     /// Wall time of the stepping (s) and the resulting rate.
     pub wall_s: f64,
     pub steps_per_s: f64,
+    /// Where the wall time went (s), see [`RunResult::phases`].
+    pub phases_s: BTreeMap<String, f64>,
     /// Time means of E_S/N and E_CVT/N over every evaluation, as in the paper's Table I (m).
     pub mean_es_per_uav: f64,
     pub mean_ecvt_per_uav: f64,
@@ -88,6 +91,7 @@ impl Summary {
             kappa_n: scenario.control.kappa_n,
             max_speed: scenario.control.max_speed,
             wall_s: run.wall_s,
+            phases_s: run.phases.iter().cloned().collect(),
             steps_per_s: if run.wall_s > 0.0 { run.steps as f64 / run.wall_s } else { 0.0 },
             mean_es_per_uav: mean(s.iter().map(|x| x.e_s)) / n,
             mean_ecvt_per_uav: mean(s.iter().map(|x| x.e_cvt)) / n,

@@ -58,6 +58,9 @@ pub struct RunResult {
     pub dt: f64,
     /// Wall time of the stepping (control + dynamics + metrics), seconds.
     pub wall_s: f64,
+    /// Where the wall time went: `control` (the law and its metrics, with the
+    /// controller's own sub-phases as `control/...`), `separation`, `dynamics`.
+    pub phases: Vec<(String, f64)>,
     /// One sample per evaluation: steps + 1 of them.
     pub samples: Vec<Sample>,
     pub trajectories: Trajectories,
@@ -95,6 +98,7 @@ pub fn run(
     let integrator = scenario.dynamics.integrator();
     let mut stage = Vec::with_capacity(n);
 
+    let (mut t_control, mut t_separation, mut t_dynamics) = (0.0, 0.0, 0.0);
     let started = Instant::now();
     for k in 0..=steps {
         let t = k as f64 * dt;
@@ -104,7 +108,9 @@ pub fn run(
             Integrator::Euler => subject.feedforward(t, dt),
             Integrator::Rk4 => subject.velocity(t),
         };
+        let clock = Instant::now();
         let out = controller.step(&dome, &positions, t, u_o)?;
+        t_control += clock.elapsed().as_secs_f64();
         if out.commands.len() != n {
             return Err(SimError::Scenario(format!(
                 "controller returned {} commands for {n} agents",
@@ -113,12 +119,15 @@ pub fn run(
         }
         let max_cmd = out.commands.iter().map(|u| u.norm()).fold(0.0, f64::max);
         check_finite(&out.commands, t)?;
+        let clock = Instant::now();
+        let separation = min_separation(&positions);
+        t_separation += clock.elapsed().as_secs_f64();
         samples.push(Sample {
             t,
             e_s: out.e_s,
             e_cvt: out.e_cvt,
             h: out.cost,
-            min_separation: min_separation(&positions),
+            min_separation: separation,
             max_speed_commanded: max_cmd,
             clamped: out.clamped,
         });
@@ -133,12 +142,14 @@ pub fn run(
         if k == steps {
             break;
         }
+        let clock = Instant::now();
         match integrator {
             Integrator::Euler => vehicles.step(&mut positions, &out.commands, dt),
             Integrator::Rk4 => {
                 rk4_step(scenario, controller, &mut positions, out.commands, t, &mut stage)?
             }
         }
+        t_dynamics += clock.elapsed().as_secs_f64();
         if let Some(bad) = positions.iter().position(|x| !x.iter().all(|c| c.is_finite())) {
             return Err(SimError::Diverged { agent: bad, t: t + dt });
         }
@@ -146,12 +157,20 @@ pub fn run(
     }
     let wall_s = started.elapsed().as_secs_f64();
     tracing::debug!(steps, wall_s, "run finished");
+    // RK4's stage evaluations are counted under `dynamics`
+    let mut phases = vec![
+        ("control".to_owned(), t_control),
+        ("separation".to_owned(), t_separation),
+        ("dynamics".to_owned(), t_dynamics),
+    ];
+    phases.extend(controller.phases().into_iter().map(|(k, v)| (format!("control/{k}"), v)));
     Ok(RunResult {
         law: scenario.control.law.to_string(),
         n,
         steps,
         dt,
         wall_s,
+        phases,
         samples,
         trajectories: traj,
         first,
@@ -254,6 +273,8 @@ mod tests {
         assert!(e1 < 5e-3 * e0, "{e0} → {e1}");
         assert!(res.samples.iter().all(|s| s.min_separation > 0.0));
         assert_eq!(res.trajectories.t.len(), res.trajectories.positions.len());
+        let phase_sum: f64 = res.phases.iter().take(3).map(|p| p.1).sum();
+        assert!(phase_sum <= res.wall_s && phase_sum > 0.0, "{:?} vs {}", res.phases, res.wall_s);
         assert!((res.trajectories.t.last().unwrap() - s.steps() as f64 * s.dt).abs() < 1e-12);
     }
 
