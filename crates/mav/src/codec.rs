@@ -62,6 +62,7 @@ pub struct Decoder {
     counters: DecodeCounters,
 }
 
+#[allow(clippy::large_enum_variant)] // one per frame, moved straight out: boxing would only add an allocation
 enum Step {
     /// A frame (or a rejection) was consumed; go on.
     Consumed(Option<Frame>),
@@ -316,7 +317,7 @@ mod tests {
             for _ in 0..37 {
                 x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
                 let b = (x >> 16) as u8;
-                chunk.push(if b % 7 == 0 { 0xFD } else { b });
+                chunk.push(if b.is_multiple_of(7) { 0xFD } else { b });
             }
             let _ = d.push(&chunk);
         }

@@ -116,7 +116,7 @@ pub fn filter(
             }
         }
         _ => {
-            if v != [0.0; 3] {
+            if v.iter().any(|c| c.abs() > 0.0) {
                 report.no_position = true;
             }
             v = [0.0; 3];
@@ -137,6 +137,7 @@ pub fn filter(
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact values by construction
 mod tests {
     use super::*;
 

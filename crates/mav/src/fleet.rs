@@ -32,14 +32,14 @@ impl FleetLayout {
         let mut endpoints = HashSet::new();
         for v in &self.vehicles {
             v.validate()?;
-            if let Some(id) = v.system_id {
-                if !ids.insert(id) {
-                    return Err(ConfigError::Invalid {
-                        field: "vehicle.system-id",
-                        value: id.to_string(),
-                        reason: "used by two vehicles",
-                    });
-                }
+            if let Some(id) = v.system_id
+                && !ids.insert(id)
+            {
+                return Err(ConfigError::Invalid {
+                    field: "vehicle.system-id",
+                    value: id.to_string(),
+                    reason: "used by two vehicles",
+                });
             }
             if !endpoints.insert(v.connection.clone()) {
                 return Err(ConfigError::Invalid {

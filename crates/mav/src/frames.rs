@@ -132,6 +132,7 @@ impl WorldAnchor {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact values by construction
 mod tests {
     use super::*;
 

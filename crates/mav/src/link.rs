@@ -202,13 +202,13 @@ impl Link {
         }
         consider(self.commands.poll_timeout());
         consider(self.op.and_then(|o| o.deadline));
-        if self.telemetry.phase == Phase::Offboard {
-            if let Some(r) = self.watchdog_reference() {
-                if !self.stale {
-                    consider(Some(r + self.secs(self.cfg.watchdog.stale_after)));
-                }
-                consider(Some(r + self.secs(self.cfg.watchdog.action_after)));
+        if self.telemetry.phase == Phase::Offboard
+            && let Some(r) = self.watchdog_reference()
+        {
+            if !self.stale {
+                consider(Some(r + self.secs(self.cfg.watchdog.stale_after)));
             }
+            consider(Some(r + self.secs(self.cfg.watchdog.action_after)));
         }
         t
     }
@@ -322,11 +322,10 @@ impl Link {
     /// Fail the running operation because a newer one replaces it.
     fn supersede(&mut self) {
         self.commands.clear();
-        if let Some(op) = self.op.take() {
-            if let Some(id) = op.id {
-                self.events
-                    .push_back(LinkEvent::Done { id, result: Err(VehicleError::Superseded) });
-            }
+        if let Some(op) = self.op.take()
+            && let Some(id) = op.id
+        {
+            self.events.push_back(LinkEvent::Done { id, result: Err(VehicleError::Superseded) });
         }
     }
 
@@ -449,14 +448,13 @@ impl Link {
         if let Some(Operation {
             kind: OpKind::Start { altitude_m, step: StartStep::Climb }, ..
         }) = self.op
+            && self.airborne_at(altitude_m)
         {
-            if self.airborne_at(altitude_m) {
-                info!(system_id = ?self.telemetry.system_id, altitude_m, "take-off altitude reached");
-                match self.telemetry.autopilot {
-                    // ArduPilot is already in GUIDED: our setpoints fly it from here.
-                    Some(Autopilot::ArduPilot) => self.offboard_confirmed(now),
-                    _ => self.goto_step(StartStep::Warmup, now),
-                }
+            info!(system_id = ?self.telemetry.system_id, altitude_m, "take-off altitude reached");
+            match self.telemetry.autopilot {
+                // ArduPilot is already in GUIDED: our setpoints fly it from here.
+                Some(Autopilot::ArduPilot) => self.offboard_confirmed(now),
+                _ => self.goto_step(StartStep::Warmup, now),
             }
         }
     }
@@ -535,22 +533,19 @@ impl Link {
         if let Some(Operation {
             kind: OpKind::Start { altitude_m, step }, deadline: Some(d), ..
         }) = self.op
+            && now >= d
         {
-            if now >= d {
-                match step {
-                    StartStep::Warmup => self.goto_step(StartStep::SetOffboard, now),
-                    StartStep::Climb => {
-                        self.finish(Err(VehicleError::TakeoffTimedOut { target_m: altitude_m }));
-                        self.set_phase(Phase::Idle, now);
-                    }
-                    StartStep::ConfirmOffboard => {
-                        self.finish(Err(VehicleError::ModeNotConfirmed {
-                            mode: "OFFBOARD".into(),
-                        }));
-                        self.set_phase(Phase::Idle, now);
-                    }
-                    _ => self.set_deadline(None),
+            match step {
+                StartStep::Warmup => self.goto_step(StartStep::SetOffboard, now),
+                StartStep::Climb => {
+                    self.finish(Err(VehicleError::TakeoffTimedOut { target_m: altitude_m }));
+                    self.set_phase(Phase::Idle, now);
                 }
+                StartStep::ConfirmOffboard => {
+                    self.finish(Err(VehicleError::ModeNotConfirmed { mode: "OFFBOARD".into() }));
+                    self.set_phase(Phase::Idle, now);
+                }
+                _ => self.set_deadline(None),
             }
         }
         self.run_watchdog(now);
@@ -662,10 +657,10 @@ impl Link {
         warn!(system_id = ?self.telemetry.system_id, "vehicle heartbeat lost: stopped commanding");
         self.telemetry.link = LinkHealth::Lost;
         self.commands.clear();
-        if let Some(op) = self.op.take() {
-            if let Some(id) = op.id {
-                self.events.push_back(LinkEvent::Done { id, result: Err(VehicleError::LinkLost) });
-            }
+        if let Some(op) = self.op.take()
+            && let Some(id) = op.id
+        {
+            self.events.push_back(LinkEvent::Done { id, result: Err(VehicleError::LinkLost) });
         }
         self.set_phase(Phase::Lost, now);
     }

@@ -92,11 +92,11 @@ impl Transport {
 
     /// Learn the UDP reply address (udpin) from a datagram that carried our vehicle's frames.
     pub fn learn_peer(&mut self, from: SocketAddr) {
-        if let Transport::Udp { peer, learn_peer: true, .. } = self {
-            if *peer != Some(from) {
-                tracing::info!(%from, "vehicle address learnt");
-                *peer = Some(from);
-            }
+        if let Transport::Udp { peer, learn_peer: true, .. } = self
+            && *peer != Some(from)
+        {
+            tracing::info!(%from, "vehicle address learnt");
+            *peer = Some(from);
         }
     }
 

@@ -165,12 +165,12 @@ impl SimConfig {
             }
         }
         let h = self.home;
-        if !(h.lat_deg.is_finite()
+        let valid = h.lat_deg.is_finite()
             && h.lat_deg.abs() <= 90.0
             && h.lon_deg.is_finite()
-            && h.lon_deg.abs() <= 180.0)
-            || !h.alt_m.is_finite()
-        {
+            && h.lon_deg.abs() <= 180.0
+            && h.alt_m.is_finite();
+        if !valid {
             return Err(SimConfigError {
                 field: "home",
                 value: format!("{h:?}"),

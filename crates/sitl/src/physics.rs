@@ -125,6 +125,7 @@ pub fn velocity_toward(position: Ned, target: Ned, max_horizontal: f64, max_vert
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // exact values by construction
 mod tests {
     use super::*;
 

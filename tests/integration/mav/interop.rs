@@ -1,3 +1,4 @@
+#![allow(clippy::float_cmp)] // pymavlink returns the exact floats we sent
 //! pymavlink (an independent MAVLink implementation) decodes what we send, and we decode
 //! what it builds. Needs `$CINEDOME_PYTHON` with pymavlink 2.4.50: `tests/run.sh` sets it.
 

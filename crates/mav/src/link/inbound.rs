@@ -131,16 +131,14 @@ impl Link {
                     yaw_enu_rad: yaw_enu_from_ned(v[2]),
                 });
             }
-            MavMessage::SYS_STATUS(s) => {
-                if s.voltage_battery != u16::MAX {
-                    self.telemetry.battery = Some(Battery {
-                        voltage_v: f64::from(s.voltage_battery) * 1e-3,
-                        current_a: (s.current_battery >= 0)
-                            .then(|| f64::from(s.current_battery) * 0.01),
-                        remaining_pct: (s.battery_remaining >= 0)
-                            .then(|| f64::from(s.battery_remaining)),
-                    });
-                }
+            MavMessage::SYS_STATUS(s) if s.voltage_battery != u16::MAX => {
+                self.telemetry.battery = Some(Battery {
+                    voltage_v: f64::from(s.voltage_battery) * 1e-3,
+                    current_a: (s.current_battery >= 0)
+                        .then(|| f64::from(s.current_battery) * 0.01),
+                    remaining_pct: (s.battery_remaining >= 0)
+                        .then(|| f64::from(s.battery_remaining)),
+                });
             }
             MavMessage::BATTERY_STATUS(b) => {
                 let cells: Vec<f64> = b

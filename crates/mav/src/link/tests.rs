@@ -1,3 +1,4 @@
+#![allow(clippy::float_cmp)] // setpoints carry exact values by construction
 //! The link against a scripted autopilot, in virtual time.
 
 use super::*;
@@ -117,7 +118,7 @@ impl Harness {
     }
 
     /// Connect and fly the full PX4 start sequence into OFFBOARD.
-    fn into_offboard(&mut self) {
+    fn fly_into_offboard(&mut self) {
         self.heartbeat(1, PX4_LOITER, false);
         self.link.handle_request(1, Request::Start { altitude_m: 5.0 }, self.now);
         self.pump();
@@ -199,7 +200,7 @@ fn own_heartbeat_at_1hz_as_onboard_controller() {
 #[test]
 fn full_px4_start_sequence_and_setpoint_encoding() {
     let mut h = Harness::new();
-    h.into_offboard();
+    h.fly_into_offboard();
     h.frame(
         1,
         MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
@@ -236,7 +237,7 @@ fn full_px4_start_sequence_and_setpoint_encoding() {
 #[test]
 fn nan_and_excess_are_filtered_and_counted() {
     let mut h = Harness::new();
-    h.into_offboard();
+    h.fly_into_offboard();
     h.altitude(10.0);
     h.take_setpoints();
     h.link.set_velocity(
@@ -261,7 +262,7 @@ fn nan_and_excess_are_filtered_and_counted() {
 #[test]
 fn watchdog_zero_velocity_then_hold() {
     let mut h = Harness::new();
-    h.into_offboard();
+    h.fly_into_offboard();
     h.altitude(10.0);
     h.take_setpoints();
     h.link.set_velocity(
@@ -301,7 +302,7 @@ fn watchdog_zero_velocity_then_hold() {
 #[test]
 fn heartbeat_loss_stops_commanding_and_reconnects() {
     let mut h = Harness::new();
-    h.into_offboard();
+    h.fly_into_offboard();
     h.altitude(10.0);
     // Telemetry keeps coming but heartbeats stop: after 3 s, lost.
     for _ in 0..31 {
@@ -369,7 +370,7 @@ fn offboard_refused_fails_start() {
 #[test]
 fn vehicle_leaving_offboard_stops_the_stream() {
     let mut h = Harness::new();
-    h.into_offboard();
+    h.fly_into_offboard();
     h.heartbeat(1, PX4_LOITER, true);
     assert_eq!(h.link.telemetry().phase, Phase::Idle);
     h.take_setpoints();
