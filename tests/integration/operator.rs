@@ -13,7 +13,7 @@ use cinedome_operator::scene::{Frame, HotspotSpec};
 use cinedome_operator::shots::ShotLibrary;
 use cinedome_operator::state::{SceneState, scene_key};
 use cinedome_operator::trajectory::Trajectory;
-use cinedome_operator::{command, holder, record};
+use cinedome_operator::{command, holder, record, relay};
 use cinedome_wire::{
     AgentState, Bin, CommandAck, CommandKind, DensityUpdate, Health, InputHealth, Keys, Mode,
     SCHEMA_VERSION, SwarmCommand, Target, decode, encode,
@@ -377,4 +377,80 @@ async fn operator_recording_replays_to_the_same_messages() {
     for s in [listener, replayer, src, rec_session, hub] {
         s.close().await.expect("close");
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn operator_relays_a_mavlink_tracker_as_the_target() {
+    use cinedome_mav::mavlink::MavHeader;
+    use cinedome_mav::mavlink::dialects::ardupilotmega::{GLOBAL_POSITION_INT_DATA, MavMessage};
+
+    let (hub, opts) = hub().await;
+    let keys = Keys::new("op-relay").expect("keys");
+    let sub = hub.declare_subscriber(keys.target()).await.expect("sub");
+    let op = peer(&opts).await;
+    let port =
+        std::net::UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr()).expect("udp").port();
+    let address = relay::connection(&format!("udpin:127.0.0.1:{port}")).expect("address");
+    let origin = relay::origin("47.397742,8.545594,488.0").expect("origin");
+    let (stop, stopped) = stopper();
+    let (o2, k2) = (op.clone(), keys.clone());
+    let task = tokio::spawn(async move {
+        relay::run(&o2, &k2, &address, &origin, Some(1), &TargetOptions::default(), stopped).await
+    });
+
+    let fix = |enu: [f64; 3]| {
+        let at = origin.offset_by_enu(enu);
+        GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: 0,
+            lat: (at.lat_deg * 1e7).round() as i32,
+            lon: (at.lon_deg * 1e7).round() as i32,
+            alt: (at.alt_m * 1e3).round() as i32,
+            relative_alt: 0,
+            vx: 150, // north 1.5 m/s
+            vy: 0,
+            vz: 0,
+            hdg: 0,
+        }
+    };
+    let frame = |sysid: u32, enu: [f64; 3]| {
+        cinedome_mav::codec::encode_v2(
+            MavHeader { system_id: sysid, component_id: 1, sequence: 0 },
+            &MavMessage::GLOBAL_POSITION_INT(fix(enu)),
+        )
+    };
+    let tracker = tokio::net::UdpSocket::bind("127.0.0.1:0").await.expect("tracker socket");
+    let got = within(10.0, "relayed target", async {
+        loop {
+            // another system's fix first: it must be ignored
+            tracker
+                .send_to(&frame(9, [-50.0, -50.0, 0.0]), ("127.0.0.1", port))
+                .await
+                .expect("send");
+            tracker.send_to(&frame(1, [12.0, 7.0, 3.0]), ("127.0.0.1", port)).await.expect("send");
+            if let Ok(Ok(s)) =
+                tokio::time::timeout(Duration::from_millis(200), sub.recv_async()).await
+            {
+                break decode::<Target>(&s.payload().to_bytes()).expect("target decodes");
+            }
+        }
+    })
+    .await;
+    assert!((got.position - Vec3::new(12.0, 7.0, 3.0)).norm() < 0.05, "{:?}", got.position);
+    assert!((got.velocity - Vec3::new(0.0, 1.5, 0.0)).norm() < 1e-9);
+    assert!(!got.prediction.is_empty());
+    // a late joiner asks the relay for the latest fix
+    let answers = net::query_messages::<Target>(&hub, &keys.target(), Duration::from_secs(1))
+        .await
+        .expect("query");
+    assert!(
+        answers.iter().all(|t| (t.position - Vec3::new(12.0, 7.0, 3.0)).norm() < 0.05),
+        "{answers:?}"
+    );
+    assert!(!answers.is_empty());
+
+    stop.send(()).expect("stop");
+    let n = within(5.0, "relay stops", task).await.expect("join").expect("relay ok");
+    assert!(n >= 1);
+    op.close().await.expect("close");
+    hub.close().await.expect("close");
 }
