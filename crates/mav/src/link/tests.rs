@@ -55,6 +55,16 @@ impl Harness {
     }
 
     fn heartbeat(&mut self, sys: u32, custom_mode: u32, armed: bool) -> Disposition {
+        self.heartbeat_from(MavAutopilot::MAV_AUTOPILOT_PX4, sys, custom_mode, armed)
+    }
+
+    fn heartbeat_from(
+        &mut self,
+        autopilot: MavAutopilot,
+        sys: u32,
+        custom_mode: u32,
+        armed: bool,
+    ) -> Disposition {
         let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
         if armed {
             base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
@@ -64,7 +74,7 @@ impl Harness {
             MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 custom_mode,
                 mavtype: MavType::MAV_TYPE_QUADROTOR,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+                autopilot,
                 base_mode,
                 system_status: MavState::MAV_STATE_STANDBY,
                 mavlink_version: 3,
@@ -376,4 +386,86 @@ fn vehicle_leaving_offboard_stops_the_stream() {
     h.take_setpoints();
     h.advance(Duration::from_millis(300));
     assert!(h.take_setpoints().is_empty());
+}
+
+#[test]
+fn ardupilot_guided_sequence() {
+    const AP: MavAutopilot = MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA;
+    const LOITER: u32 = 5;
+    const GUIDED: u32 = 4;
+    let mut h = Harness::new();
+    h.heartbeat_from(AP, 1, LOITER, false);
+    assert_eq!(h.link.telemetry().autopilot, Some(Autopilot::ArduPilot));
+    assert_eq!(h.link.telemetry().mode_name, "LOITER");
+    h.link.handle_request(5, Request::Start { altitude_m: 6.0 }, h.now);
+    h.pump();
+    // GUIDED first (ArduPilot takes off only in GUIDED), then arm, then take off.
+    let c = h.take_commands();
+    assert_eq!((c[0].command, c[0].param1, c[0].param2), (MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0));
+    h.heartbeat_from(AP, 1, GUIDED, false);
+    h.ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED);
+    let c = h.take_commands();
+    assert_eq!(c[0].command, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
+    h.heartbeat_from(AP, 1, GUIDED, true);
+    h.ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED);
+    let c = h.take_commands();
+    assert_eq!(c[0].command, MavCmd::MAV_CMD_NAV_TAKEOFF);
+    assert_eq!(c[0].param7, 6.0, "ArduPilot takes the height above home");
+    h.ack(MavCmd::MAV_CMD_NAV_TAKEOFF, MavResult::MAV_RESULT_ACCEPTED);
+    h.altitude(5.5);
+    // Already GUIDED: our setpoints fly it from here, no OFFBOARD request.
+    assert_eq!(h.link.telemetry().phase, Phase::Offboard);
+    assert!(matches!(h.events.pop(), Some((5, Ok(())))));
+    assert!(h.take_commands().is_empty());
+    h.take_setpoints();
+    h.link.set_velocity(
+        VelocityCommand { velocity_enu: [0.0, 1.0, 0.0], yaw_enu_rad: 0.0, at: h.now },
+        h.now,
+    );
+    h.advance(Duration::from_millis(10));
+    let sp = h.take_setpoints();
+    assert_eq!((sp[0].vx, sp[0].vy, sp[0].type_mask.bits()), (1.0, 0.0, 0x09C7));
+    // Land is ArduPilot's LAND mode.
+    h.link.handle_request(6, Request::Land, h.now);
+    h.pump();
+    let c = h.take_commands();
+    assert_eq!((c[0].command, c[0].param2), (MavCmd::MAV_CMD_DO_SET_MODE, 9.0));
+}
+
+#[test]
+fn geodetic_origin_puts_positions_in_world_enu() {
+    use mavlink::dialects::ardupilotmega::GLOBAL_POSITION_INT_DATA;
+    let origin = crate::frames::Geodetic { lat_deg: 47.0, lon_deg: 8.0, alt_m: 400.0 };
+    let cfg = VehicleConfig {
+        connection: "udpin:127.0.0.1:0".into(),
+        world: crate::config::WorldConfig::Origin(origin),
+        ..VehicleConfig::default()
+    };
+    let mut h = Harness::new();
+    h.link = Link::new(cfg, h.now);
+    h.heartbeat(1, PX4_LOITER, false);
+    // 100 m north and 10 m up of the origin.
+    let fix = origin.offset_by_enu([0.0, 100.0, 10.0]);
+    h.frame(
+        1,
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: 0,
+            lat: (fix.lat_deg * 1e7).round() as i32,
+            lon: (fix.lon_deg * 1e7).round() as i32,
+            alt: (fix.alt_m * 1e3).round() as i32,
+            relative_alt: 10_000,
+            vx: 100,
+            vy: 0,
+            vz: 0,
+            hdg: 0,
+        }),
+    );
+    let t = h.link.telemetry();
+    let p = t.position_enu.expect("world position from GLOBAL_POSITION_INT");
+    assert!(
+        p[0].abs() < 0.05 && (p[1] - 100.0).abs() < 0.05 && (p[2] - 10.0).abs() < 0.05,
+        "{p:?}"
+    );
+    assert_eq!(t.velocity_enu, Some([0.0, 1.0, 0.0]), "1 m/s north in NED is +y in ENU");
+    assert_eq!(t.altitude_above_home_m, Some(10.0));
 }
