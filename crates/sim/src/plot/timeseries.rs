@@ -35,7 +35,8 @@ fn log_range<'a>(values: impl Iterator<Item = &'a f64>) -> (f64, f64) {
     if hi <= 0.0 {
         return (LOG_FLOOR, 1.0);
     }
-    let lo = lo.max(LOG_FLOOR).max(hi * 1e-12);
+    // a start exactly on the dome (E_S = 0) must not stretch the axis over 12 decades
+    let lo = lo.max(LOG_FLOOR).max(hi * 1e-7);
     (lo / 2.0, hi * 2.0)
 }
 
@@ -117,6 +118,8 @@ mod tests {
         let v = [0.0, 1e-3, f64::NAN, 5.0, -1.0];
         let (lo, hi) = log_range(v.iter());
         assert!((lo - 5e-4).abs() < 1e-12 && (hi - 10.0).abs() < 1e-12);
+        let (lo, _) = log_range([1e-30, 1.0].iter());
+        assert!((lo - 0.5e-7).abs() < 1e-20, "at most 7 decades below the top: {lo}");
         assert_eq!(log_range([0.0].iter()), (LOG_FLOOR, 1.0));
     }
 }

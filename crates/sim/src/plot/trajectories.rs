@@ -107,7 +107,10 @@ impl Figure for TrajectoryFigure {
             }
         }
         chart
-            .draw_series(LineSeries::new(tr.subject.iter().map(|p| view.project(p)), BLACK))
+            .draw_series(LineSeries::new(
+                tr.subject.iter().map(|p| view.project(p)),
+                BLACK.stroke_width(2),
+            ))
             .map_err(err)?
             .label("subject")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
