@@ -5,6 +5,7 @@
 mod configs;
 mod interop;
 mod robustness;
+mod transports;
 mod udp_flight;
 mod virtual_time;
 
