@@ -8,6 +8,7 @@
 //! * [`init`]: initial positions.
 //! * [`dynamics`]: the single integrator and a multicopter-like vehicle.
 //! * [`controller`]: the step interface between the runner and a law.
+//! * [`coverage_law`]: the laws of `cinedome-coverage` behind that interface.
 //! * [`saturation`]: uniform or priority saturation of eq 17 at the speed limit.
 //! * [`runner`]: fixed-step time stepping and the metrics E_S, E_CVT, H, separation.
 //! * [`separation`]: smallest distance between drones.
@@ -17,6 +18,7 @@
 
 pub mod compare;
 pub mod controller;
+pub mod coverage_law;
 pub mod dynamics;
 pub mod error;
 pub mod init;

@@ -9,6 +9,7 @@
 use std::path::Path;
 
 use cinedome_coverage::density::{DensityField, Hotspot};
+use cinedome_coverage::quadrature::QuadratureConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::dynamics::DynamicsConfig;
@@ -44,8 +45,9 @@ pub struct Scenario {
     pub control: ControlConfig,
     #[serde(default)]
     pub dynamics: DynamicsConfig,
+    /// Accuracy of the cell integrals (the coverage crate's defaults when absent).
     #[serde(default)]
-    pub quadrature: QuadratureSettings,
+    pub quadrature: QuadratureConfig,
     #[serde(default)]
     pub output: OutputConfig,
 }
@@ -127,22 +129,6 @@ pub struct ControlConfig {
     pub saturation: Saturation,
 }
 
-/// Accuracy of the cell integrals.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields)]
-pub struct QuadratureSettings {
-    /// Relative tolerance of the adaptive quadrature.
-    pub rel_tol: f64,
-    /// Deepest subdivision.
-    pub max_depth: u32,
-}
-
-impl Default for QuadratureSettings {
-    fn default() -> Self {
-        QuadratureSettings { rel_tol: 1e-9, max_depth: 12 }
-    }
-}
-
 /// What the figures show.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
@@ -210,12 +196,9 @@ impl Scenario {
         self.swarm.init.validate(self.swarm.n, self.dome.radius)?;
         self.control.validate()?;
         self.dynamics.validate()?;
-        positive("quadrature.rel-tol", self.quadrature.rel_tol)?;
+        self.quadrature.validate().map_err(|e| SimError::Scenario(format!("scenario.{e}")))?;
         if self.quadrature.rel_tol >= 1.0 {
             return Err(SimError::field("quadrature.rel-tol", "must be < 1"));
-        }
-        if self.quadrature.max_depth == 0 || self.quadrature.max_depth > 30 {
-            return Err(SimError::field("quadrature.max-depth", "must be in 1..=30"));
         }
         if self.output.frames < 2 {
             return Err(SimError::field("output.frames", "must be ≥ 2"));
@@ -357,6 +340,8 @@ pub(crate) mod tests {
             s.density.floor = 0.0;
         });
         assert!(e.contains("scenario.density"), "{e}");
+        let e = err(|s| s.quadrature.rel_tol = 0.0);
+        assert!(e.contains("scenario.quadrature.rel-tol"), "{e}");
         let e = err(|s| s.control.kappa = -1.0);
         assert!(e.contains("scenario.control.kappa "), "{e}");
     }
