@@ -44,7 +44,7 @@ const SMALL: &str = r#"
 "#;
 
 fn small() -> Scenario {
-    Scenario::from_toml(SMALL).unwrap()
+    Scenario::from_toml(SMALL).expect("the test scenario is valid")
 }
 
 fn temp_dir(name: &str) -> PathBuf {
