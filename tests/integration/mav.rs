@@ -3,6 +3,7 @@
 //! shipped vehicle configs.
 
 mod configs;
+mod fleet;
 mod interop;
 mod robustness;
 mod transports;
