@@ -1,1 +1,151 @@
-fn main() {}
+//! `cargo bench -p cinedome-coverage`: one agent's TVD-D1 step and the whole swarm's
+//! step at N = 30, 1,000, 10,000 (single-threaded and across all cores).
+//!
+//! The accuracy of the same settings against a refined run is printed first, so that
+//! speed is always read next to the error it buys.
+
+#![allow(clippy::unwrap_used, clippy::print_stdout)]
+
+use std::f64::consts::PI;
+
+use cinedome_coverage::cell::GeodesicCell;
+use cinedome_coverage::density::{DensityField, Hotspot};
+use cinedome_coverage::geometry::{Hemisphere, Spherical, Vec3};
+use cinedome_coverage::integrals::{Derivatives, integrate_cell};
+use cinedome_coverage::laws::{Gains, Law, agent_tangential, compose, normal_term};
+use cinedome_coverage::quadrature::QuadratureConfig;
+use cinedome_coverage::swarm::{SwarmEvaluator, velocities};
+use divan::Bencher;
+
+fn dome() -> Hemisphere {
+    Hemisphere::new(Vec3::zeros(), 8.0).unwrap()
+}
+
+/// The paper's density (σ = 2.2 m, A = 10, moving), smooth against N ≥ 30 cells.
+fn smooth() -> DensityField {
+    DensityField {
+        floor: 0.0,
+        hotspots: vec![Hotspot {
+            azimuth_rate: -PI / 10.0,
+            ..Hotspot::fixed(Spherical { polar: PI / 4.0, azimuth: -PI / 4.0 }, 2.2, 10.0)
+        }],
+    }
+}
+
+/// A sharp hot spot (σ = 0.3 m) plus a floor.
+fn sharp() -> DensityField {
+    DensityField {
+        floor: 0.05,
+        hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 0.3, 10.0)],
+    }
+}
+
+/// N agents spread quasi-uniformly (Fibonacci lattice on the upper cap, polar ≤ 85°).
+fn swarm(n: usize) -> Vec<Vec3> {
+    let d = dome();
+    let zmin = (85f64).to_radians().cos();
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - (1.0 - zmin) * (k as f64 + 0.5) / n as f64;
+            let az = k as f64 * 2.399_963_229_728_653;
+            d.point_at(Spherical { polar: z.acos(), azimuth: az })
+        })
+        .collect()
+}
+
+/// One agent and its 12 nearest candidates, from a 300-agent lattice.
+fn agent_case() -> (Vec3, Vec<(u32, Vec3)>) {
+    let xs = swarm(300);
+    let me = xs[120];
+    let mut others: Vec<(u32, Vec3)> =
+        xs.iter().enumerate().filter(|(i, _)| *i != 120).map(|(i, x)| (i as u32, *x)).collect();
+    others.sort_by(|a, b| (a.1 - me).norm().total_cmp(&(b.1 - me).norm()));
+    others.truncate(12);
+    (me, others)
+}
+
+fn main() {
+    report_accuracy();
+    divan::main();
+}
+
+fn report_accuracy() {
+    let d = dome();
+    let fine = QuadratureConfig { rel_tol: 1e-13, max_depth: 14, max_triangles: 1 << 20 };
+    for (name, density) in [("smooth σ=2.2", smooth()), ("sharp σ=0.3", sharp())] {
+        for n in [30usize, 1000] {
+            let xs = swarm(n);
+            let mut a = SwarmEvaluator::new(QuadratureConfig::default());
+            let mut b = SwarmEvaluator::new(fine);
+            let ea = a.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
+            let eb = b.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
+            let (mut worst, mut sum) = (0.0f64, 0.0);
+            for ((ca, cb), cell) in ea.integrals.iter().zip(&eb.integrals).zip(&ea.cells) {
+                let e = (ca.centroid - cb.centroid).norm() / (cell.security_angle() * d.radius);
+                worst = worst.max(e);
+                sum += e;
+            }
+            let tris: u32 = ea.integrals.iter().map(|c| c.triangles).sum();
+            println!(
+                "accuracy {name:<13} N={n:<5} centroid error / cell size: max {worst:.1e}, mean {:.1e}; \
+                 {:.1} triangles per cell",
+                sum / n as f64,
+                tris as f64 / n as f64
+            );
+        }
+    }
+}
+
+/// One agent's full TVD-D1 step: its cell from 12 candidates, the integrals with ∂c/∂t
+/// and the Jacobian blocks, and the command (eq 17).
+#[divan::bench(args = ["smooth", "sharp"])]
+fn agent_tvd_d1_step(bencher: Bencher, density: &str) {
+    let d = dome();
+    let density = if density == "smooth" { smooth() } else { sharp() };
+    let (me, cands) = agent_case();
+    let cfg = QuadratureConfig::default();
+    let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
+    bencher.bench(|| {
+        let cell = GeodesicCell::build(&d, 0, &me, divan::black_box(&cands)).unwrap();
+        let c = integrate_cell(&d, &cell, &density, 1.0, Derivatives::Full, &cfg);
+        let u_t =
+            agent_tangential(Law::TvdD1, &c, gains.kappa, &|_| Some(Vec3::new(0.01, 0.0, 0.0)))
+                .unwrap();
+        compose(u_t, normal_term(&d, &me, d.radius, gains.kappa_n), Vec3::zeros(), 8.0)
+    });
+}
+
+/// Only the cell (clipping 12 candidates).
+#[divan::bench]
+fn agent_cell_only(bencher: Bencher) {
+    let d = dome();
+    let (me, cands) = agent_case();
+    bencher.bench(|| GeodesicCell::build(&d, 0, &me, divan::black_box(&cands)).unwrap());
+}
+
+/// The whole swarm's TVD-D1 step: all cells (reusing last step's radii), integrals,
+/// velocities. Uses every core (rayon).
+#[divan::bench(args = [30, 1000, 10000], sample_count = 20)]
+fn swarm_tvd_d1_step(bencher: Bencher, n: usize) {
+    let d = dome();
+    let density = smooth();
+    let xs = swarm(n);
+    let radii = vec![d.radius; n];
+    let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+    sw.cells(&d, &xs).unwrap();
+    let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
+    bencher.bench_local(|| {
+        let eval = sw.evaluate(&d, &xs, &density, 1.0, Derivatives::Full).unwrap();
+        velocities(&d, &xs, &eval, Law::TvdD1, gains, &radii, Vec3::zeros(), 8.0).unwrap()
+    });
+}
+
+/// Cells only, whole swarm (the part scipy's SphericalVoronoi does).
+#[divan::bench(args = [1000, 10000], sample_count = 20)]
+fn swarm_cells_only(bencher: Bencher, n: usize) {
+    let d = dome();
+    let xs = swarm(n);
+    let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+    sw.cells(&d, &xs).unwrap();
+    bencher.bench_local(|| sw.cells(&d, &xs).unwrap());
+}

@@ -134,9 +134,9 @@ impl GeodesicCell {
             return Err(CoverageError::Coincident { a: self.agent, b: id });
         }
         let n = diff / chord;
-        let d: Vec<f64> = self.vertices.iter().map(|v| n.dot(v)).collect();
-        if d.iter().all(|&x| x >= -PLANE_EPS) {
-            return Ok(()); // the bisector does not cut this cell
+        // Most candidates do not cut the cell: decide that without allocating.
+        if self.vertices.iter().all(|v| n.dot(v) >= -PLANE_EPS) {
+            return Ok(());
         }
         let label = Boundary::Neighbour(id);
         let count = self.vertices.len();
@@ -144,10 +144,13 @@ impl GeodesicCell {
         let mut bounds = Vec::with_capacity(count + 4);
         let mut norms = Vec::with_capacity(count + 4);
         let mut exit_at = None;
+        let mut d_next = n.dot(&self.vertices[0]);
         for k in 0..count {
             let next = (k + 1) % count;
             let (a, b) = (self.vertices[k], self.vertices[next]);
-            let (da, db) = (d[k], d[next]);
+            let da = d_next;
+            let db = n.dot(&b);
+            d_next = db;
             let a_out = da < -PLANE_EPS;
             let b_out = db < -PLANE_EPS;
             match (a_out, b_out) {

@@ -52,6 +52,11 @@ pub trait FrozenDensity: Sync {
     /// φ·e^(−ln_scale) and ∂φ/∂t·e^(−ln_scale) at unit direction `u`.
     fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample;
 
+    /// φ·e^(−ln_scale) alone (cheaper where ∂φ/∂t is not needed).
+    fn value(&self, u: &Vec3, ln_scale: f64) -> f64 {
+        self.sample(u, ln_scale).value
+    }
+
     /// ln of an upper bound of φ over the cell (so that scaled values are ≤ a few).
     /// The default, 0, suits densities of moderate range.
     fn ln_scale_over(&self, _cell: &GeodesicCell) -> f64 {
@@ -279,14 +284,26 @@ impl FrozenDensity for FrozenField {
         let mut value = (self.ln_floor - ln_scale).exp();
         let mut rate = 0.0;
         for h in &self.hotspots {
-            let theta = angle_between(u, &h.center);
+            let sin = u.cross(&h.center).norm();
+            let theta = sin.atan2(u.dot(&h.center));
             let e = (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
             value += e;
             // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
-            let drift = 2.0 * h.inv_sigma2 * theta_over_sin(theta) * u.dot(&h.center_rate);
+            let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
+            let drift = 2.0 * h.inv_sigma2 * k * u.dot(&h.center_rate);
             rate += e * (drift + h.amplitude_rate);
         }
         DensitySample { value, rate }
+    }
+
+    #[inline]
+    fn value(&self, u: &Vec3, ln_scale: f64) -> f64 {
+        let mut value = (self.ln_floor - ln_scale).exp();
+        for h in &self.hotspots {
+            let theta = angle_between(u, &h.center);
+            value += (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
+        }
+        value
     }
 
     fn ln_scale_over(&self, cell: &GeodesicCell) -> f64 {

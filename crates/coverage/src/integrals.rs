@@ -64,7 +64,7 @@ pub struct CellIntegrals {
     pub site: Vec3,
     /// u_i: the dome's outward unit normal at p_i.
     pub normal: Vec3,
-    /// Area of V_i (m²).
+    /// Area of V_i (m², exact).
     pub area: f64,
     /// ∫_{V_i} φ dq.
     pub plain_mass: f64,
@@ -98,16 +98,15 @@ impl CellIntegrals {
 }
 
 /// Values per quadrature point over the cell (unit-sphere measure dΩ).
-const AREA: usize = 0;
-const PLAIN: usize = 1;
-const MASS: usize = 2;
-const T: usize = 3;
-const COST: usize = 6;
-const T_RATE: usize = 7;
-const MASS_RATE: usize = 10;
-const K2: usize = 11;
-const B: usize = 17;
-const AREA_K: usize = 20;
+const PLAIN: usize = 0;
+const MASS: usize = 1;
+const T: usize = 2;
+const COST: usize = 5;
+const T_RATE: usize = 6;
+const MASS_RATE: usize = 9;
+const K2: usize = 10;
+const B: usize = 16;
+const AREA_K: usize = 19;
 
 struct AreaIntegrand<'a, F> {
     site: Vec3,
@@ -119,10 +118,13 @@ struct AreaIntegrand<'a, F> {
     /// ΔT − (T/m) Δm, up to the factor r/m.
     offset: Vec3,
     features: &'a [DensityFeature],
+    /// Whether ∂φ/∂t is needed (TVD laws); Lloyd skips it.
+    with_rate: bool,
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
-/// at most 1.5 widths across wherever it is within 6 widths of the feature's centre.
+/// at most 3 widths across (the 16-point rule's nodes are ~size/4 apart) wherever it is
+/// within 6 widths of the feature's centre.
 fn near_unresolved(features: &[DensityFeature], points: &[Vec3], size: f64) -> bool {
     if features.is_empty() {
         return false;
@@ -153,15 +155,18 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
         let kern = Kernel::new(s, v.norm());
-        let d = self.density.sample(u, self.ln_scale);
-        let (phi, rate) = (d.value, d.rate);
+        let (phi, rate) = if self.with_rate {
+            let d = self.density.sample(u, self.ln_scale);
+            (d.value, d.rate)
+        } else {
+            (self.density.value(u, self.ln_scale), 0.0)
+        };
         let kphi = kern.k * phi;
         let krate = kern.k * rate;
         let dk = kern.dk * phi;
         let dh = kern.dh * phi;
         let o = sym_outer(&v);
         [
-            1.0,
             phi,
             kern.h * phi,
             kphi * v.x,
@@ -217,7 +222,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
         let kern = Kernel::new(s, v.norm());
-        let phi = self.density.sample(u, self.ln_scale).value;
+        let phi = self.density.value(u, self.ln_scale);
         let pj = tangent_part(&self.neighbour, u);
         let (kphi, hphi) = (kern.k * phi, kern.h * phi);
         let o = sym_outer(&v);
@@ -310,6 +315,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         inv_size: 1.0 / size,
         offset: Vec3::zeros(),
         features: &features,
+        with_rate: what >= Derivatives::Time,
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
@@ -377,7 +383,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         agent: cell.agent(),
         site: p,
         normal: site,
-        area: acc[AREA] * r2,
+        area: cell.area(dome), // exact (the quadrature's area is only as good as rel_tol)
         plain_mass: plain * r2 * scale,
         mass,
         sigma: p * mass + t_phys * r,

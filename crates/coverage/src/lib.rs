@@ -13,6 +13,7 @@
 //! * [`laws`]: Lloyd, TVD-D0/D1/Dn/C, tangent TVD-D1, normal term, eq 17.
 //! * [`swarm`]: the whole swarm at once, parallel, for the simulator.
 //! * [`metrics`]: E_S, E_CVT, H (section IV).
+//! * [`report`]: one evaluation as plain data (`cinedome-sim cells`).
 //!
 //! # Example
 //! ```
@@ -32,6 +33,7 @@ pub mod integrals;
 pub mod laws;
 pub mod metrics;
 pub mod quadrature;
+pub mod report;
 pub mod swarm;
 
 pub use error::CoverageError;
