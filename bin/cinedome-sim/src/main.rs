@@ -7,6 +7,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod run;
 mod vehicles;
 
 #[derive(Debug, Parser)]
@@ -22,12 +23,15 @@ enum Command {
     Version,
     /// Simulated PX4-like multicopters on UDP loopback (vehicle i sends to 127.0.0.1:BASE+i).
     Vehicles(vehicles::VehiclesArgs),
+    /// Simulate a scenario (configs/scenarios/*.toml): metrics.csv, summary.json, figures.
+    Run(run::RunArgs),
 }
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Vehicles(args) => vehicles::run(args),
+        Command::Run(args) => run::run(args),
         Command::Version => {
             println!("{}", env!("CARGO_PKG_VERSION"));
             Ok(())
