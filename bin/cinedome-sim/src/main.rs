@@ -7,11 +7,16 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod cells;
 mod run;
 mod vehicles;
 
 #[derive(Debug, Parser)]
-#[command(name = "cinedome-sim", version, about = "cinedome swarm simulator, simulated vehicles and demo")]
+#[command(
+    name = "cinedome-sim",
+    version,
+    about = "cinedome swarm simulator, simulated vehicles and demo"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -19,8 +24,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Print the version and exit (placeholder until the first real subcommand lands).
-    Version,
+    /// One evaluation of the coverage math: cells, masses, centroids, dc/dt, cost (JSON out).
+    Cells(cells::CellsArgs),
     /// Simulated PX4-like multicopters on UDP loopback (vehicle i sends to 127.0.0.1:BASE+i).
     Vehicles(vehicles::VehiclesArgs),
     /// Simulate a scenario (configs/scenarios/*.toml): metrics.csv, summary.json, figures.
@@ -30,11 +35,8 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Cells(args) => cells::run(&args),
         Command::Vehicles(args) => vehicles::run(args),
         Command::Run(args) => run::run(args),
-        Command::Version => {
-            println!("{}", env!("CARGO_PKG_VERSION"));
-            Ok(())
-        }
     }
 }
