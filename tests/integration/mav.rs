@@ -40,7 +40,7 @@ pub fn agent_config() -> VehicleConfig {
     VehicleConfig {
         connection: "udpin:127.0.0.1:0".into(),
         heartbeat_interval: 0.5,
-        heartbeat_timeout: 1.2,
+        heartbeat_timeout: 1.5,
         command_timeout: 0.5,
         offboard_warmup: 0.4,
         takeoff_timeout: 10.0,

@@ -2,8 +2,10 @@
 //! The link against a scripted autopilot, in virtual time.
 
 use super::*;
+use crate::autopilot::Autopilot;
 use crate::codec::Frame;
 use mavlink::MavlinkVersion;
+use mavlink::dialects::ardupilotmega::MavCmd;
 use mavlink::dialects::ardupilotmega::{COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA, MavResult};
 
 const PX4_LOITER: u32 = 0x0304_0000;
