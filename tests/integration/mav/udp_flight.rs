@@ -55,8 +55,18 @@ async fn flies_sim_vehicle_where_commanded_then_its_failsafe_engages_when_the_ag
     })
     .await;
     let start = rx.borrow().position_enu.expect("position known");
+    // A caller bug: NaN and infinity. They must never reach the vehicle.
+    agent.set_velocity([f64::NAN, 0.0, f64::INFINITY], f64::NAN, Instant::now());
+    tokio::time::sleep(Duration::from_millis(60)).await;
     // East at 2 m/s, facing east (ENU yaw 0), for 2 s.
     command_for(&agent, [2.0, 0.0, 0.0], 0.0, 2.0).await;
+    assert!(agent.counters().setpoints_non_finite >= 1);
+    assert_eq!(
+        sim.status().state.counters.rejected_setpoints,
+        0,
+        "no NaN setpoint ever left the link"
+    );
+    assert!(sim.status().state.counters.setpoints > 40);
     let t = rx.borrow().clone();
     let p = t.position_enu.expect("position");
     assert!(p[0] - start[0] > 2.0, "moved east: {start:?} -> {p:?}");
