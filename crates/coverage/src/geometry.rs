@@ -172,6 +172,10 @@ impl Kernel {
     /// From s = cos θ and sin θ ≥ 0 (both from the same unit vectors).
     #[inline]
     pub fn new(cos: f64, sin: f64) -> Self {
+        let x = sin * sin;
+        if cos > 0.0 && x < SERIES_MAX_SIN2 {
+            return Self::series(cos, sin, x);
+        }
         let theta = sin.atan2(cos);
         let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
         let h = cos * k;
@@ -183,7 +187,40 @@ impl Kernel {
         };
         Kernel { theta, k, h, dk, dh: k + cos * dk }
     }
+
+    /// θ < 17.5°: k = asin(y)/y = Σ cₙ xⁿ with y = sin θ, x = y², and
+    /// dk/ds = −2s dk/dx — no transcendental call, no cancellation (cells of N ≳ 30).
+    #[inline]
+    fn series(cos: f64, sin: f64, x: f64) -> Self {
+        let mut k = 0.0;
+        let mut dk_dx = 0.0;
+        for (n, c) in ASIN_SERIES.iter().enumerate().rev() {
+            k = k * x + c;
+            if n > 0 {
+                dk_dx = dk_dx * x + c * n as f64;
+            }
+        }
+        let theta = sin * k;
+        let dk = -2.0 * cos * dk_dx;
+        Kernel { theta, k, h: cos * k, dk, dh: k + cos * dk }
+    }
 }
+
+/// Largest sin²θ for the series path (θ ≈ 17.5°): the 14th term is below 1e-17.
+const SERIES_MAX_SIN2: f64 = 0.09;
+
+/// cₙ = (2n)! / (4ⁿ (n!)² (2n + 1)): asin(y)/y = Σ cₙ y²ⁿ.
+const ASIN_SERIES: [f64; 15] = {
+    let mut c = [0.0; 15];
+    let mut central = 1.0; // (2n)! / (4^n (n!)^2)
+    let mut n = 0;
+    while n < 15 {
+        c[n] = central / (2 * n + 1) as f64;
+        central *= (2 * n + 1) as f64 / (2 * n + 2) as f64;
+        n += 1;
+    }
+    c
+};
 
 #[cfg(test)]
 mod tests {
@@ -284,6 +321,27 @@ mod tests {
         let k0 = Kernel::new(1.0, 0.0);
         assert!((k0.k - 1.0).abs() < 1e-15 && (k0.h - 1.0).abs() < 1e-15);
         assert!((k0.dk + 1.0 / 3.0).abs() < 1e-15 && (k0.dh - 2.0 / 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn series_and_direct_kernels_agree_at_the_switch() {
+        for &theta in &[1e-6, 0.01, 0.1, 0.2, 0.3, 0.302] {
+            let (s, c) = f64::sin_cos(theta);
+            let series = Kernel::series(c, s, s * s);
+            let t2 = theta * theta;
+            let dk_direct = if theta < 0.05 {
+                -(1.0 / 3.0 + t2 * (2.0 / 15.0 + t2 * (2.0 / 63.0 + t2 * 4.0 / 675.0)))
+            } else {
+                -(s - theta * c) / (s * s * s)
+            };
+            assert!((series.theta - theta).abs() < 1e-15 * theta.max(1e-300) * 4.0, "θ={theta}");
+            assert!((series.k - theta / s).abs() < 2e-16 * 8.0, "θ={theta}");
+            assert!(
+                (series.dk - dk_direct).abs() < 1e-12,
+                "θ={theta}: {} vs {dk_direct}",
+                series.dk
+            );
+        }
     }
 
     #[test]

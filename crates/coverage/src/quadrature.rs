@@ -127,6 +127,17 @@ fn estimated_error(diff: f64, size: f64) -> f64 {
     size * (4.0 * diff / size).powf(1.5).min(1.0)
 }
 
+/// Gauss–Kronrod 3/7 on [−1, 1], for short arcs.
+const GK7: [(f64, f64, f64); 4] = [
+    (0.960_491_268_708_020_3, 0.104_656_226_026_467_3, 0.0),
+    (0.774_596_669_241_483_4, 0.268_488_089_868_333_4, 5.0 / 9.0),
+    (0.434_243_749_346_802_6, 0.401_397_414_775_962_2, 0.0),
+    (0.0, 0.450_916_538_658_474_1, 8.0 / 9.0),
+];
+
+/// Arcs shorter than this (radians) use GK 3/7 instead of 7/15.
+const SHORT_ARC: f64 = 0.5;
+
 /// The fixed rules, built once.
 #[derive(Debug, Clone)]
 pub(crate) struct Rules {
@@ -355,7 +366,8 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
     }
     let mut kronrod = [0.0; K];
     let mut gauss = [0.0; K];
-    for &(x, wk, wg) in &GK15 {
+    let rule: &[(f64, f64, f64)] = if to - from < SHORT_ARC { &GK7 } else { &GK15 };
+    for &(x, wk, wg) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
             let t = mid + half * s;
@@ -414,6 +426,26 @@ mod tests {
     #[test]
     fn radon5_is_exact_to_degree_5() {
         check_degree(&radon5(), 5);
+    }
+
+    #[test]
+    fn short_gauss_kronrod_is_exact() {
+        // Kronrod 7: degree 10; Gauss 3: degree 5.
+        for p in 0..=10 {
+            let exact = if p % 2 == 1 { 0.0 } else { 2.0 / (p as f64 + 1.0) };
+            let (mut k, mut g) = (0.0, 0.0);
+            for &(x, wk, wg) in &GK7 {
+                let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
+                for &s in nodes {
+                    k += wk * s.powi(p);
+                    g += wg * s.powi(p);
+                }
+            }
+            assert!((k - exact).abs() < 1e-14, "kronrod-7 degree {p}: {k}");
+            if p <= 5 {
+                assert!((g - exact).abs() < 1e-14, "gauss-3 degree {p}: {g}");
+            }
+        }
     }
 
     #[test]
