@@ -120,6 +120,21 @@ struct AreaIntegrand<'a, F> {
     features: &'a [DensityFeature],
     /// Whether ∂φ/∂t is needed (TVD laws); Lloyd skips it.
     with_rate: bool,
+    /// Trust a single rule on regions much smaller than the integrand's length scale
+    /// (off for tolerances below that rule's guaranteed ~1e-11, e.g. reference runs).
+    trust_smooth: bool,
+}
+
+/// Extent of a region over the smallest local length scale of the integrand there: the
+/// kernels vary on ~1 rad; a Gaussian of width w at angular distance D from its centre
+/// has relative slope 2D/w² and curvature 2/w², hence the scale w²/(2D + w).
+fn smoothness_ratio(features: &[DensityFeature], points: &[Vec3], size: f64) -> f64 {
+    let mid = points.iter().sum::<Vec3>().normalize();
+    let scale = features.iter().fold(1.0_f64, |acc, f| {
+        let distance = (crate::geometry::angle_between(&mid, &f.center) - size).max(0.0);
+        acc.min(f.width * f.width / (2.0 * distance + f.width))
+    });
+    size / scale
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
@@ -202,6 +217,14 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 
     fn must_split(&self, points: &[Vec3], size: f64) -> bool {
         near_unresolved(self.features, points, size)
+    }
+
+    fn smoothness_ratio(&self, points: &[Vec3], size: f64) -> f64 {
+        if self.trust_smooth {
+            smoothness_ratio(self.features, points, size)
+        } else {
+            f64::INFINITY
+        }
     }
 }
 
@@ -316,6 +339,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         offset: Vec3::zeros(),
         features: &features,
         with_rate: what >= Derivatives::Time,
+        trust_smooth: cfg.rel_tol >= 1e-11,
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.

@@ -169,7 +169,19 @@ pub(crate) trait Integrand<const K: usize> {
     fn must_split(&self, _points: &[Vec3], _size: f64) -> bool {
         false
     }
+    /// The region's extent over the integrand's smallest local length scale there, if
+    /// known. Below [`TRUST_LOW`] the degree-5 rule alone is trusted, below
+    /// [`TRUST_HIGH`] the degree-8 rule alone (their Taylor remainders are then below
+    /// ~1e-11 of the integral); above, the pair and its error estimate are used.
+    fn smoothness_ratio(&self, _points: &[Vec3], _size: f64) -> f64 {
+        f64::INFINITY
+    }
 }
+
+/// See [`Integrand::smoothness_ratio`]: (0.05)⁶/6! ≈ 2e-11.
+pub(crate) const TRUST_LOW: f64 = 0.05;
+/// See [`Integrand::smoothness_ratio`]: (0.2)⁹/9! ≈ 1.4e-12.
+pub(crate) const TRUST_HIGH: f64 = 0.2;
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
 fn extent(points: &[Vec3]) -> f64 {
@@ -218,8 +230,17 @@ pub(crate) struct Region<const K: usize> {
 impl<const K: usize> Region<K> {
     pub(crate) fn new<F: Integrand<K>>(tri: [Vec3; 3], depth: u32, max_depth: u32, f: &F) -> Self {
         let rules = Rules::get();
+        let size = extent(&tri);
+        let forced = depth < max_depth && f.must_split(&tri, size);
+        if !forced {
+            let ratio = f.smoothness_ratio(&tri, size);
+            if ratio < TRUST_HIGH {
+                let rule = if ratio < TRUST_LOW { &rules.low } else { &rules.high };
+                let high = apply_rule(rule, &tri, f);
+                return Region { tri, high, diff: [0.0; K], depth, forced };
+            }
+        }
         let high = apply_rule(&rules.high, &tri, f);
-        let forced = depth < max_depth && f.must_split(&tri, extent(&tri));
         let diff = if forced {
             [0.0; K]
         } else {
