@@ -21,6 +21,7 @@ pub mod neighbours;
 pub mod session;
 pub mod target;
 pub mod vehicle;
+pub mod vehicle_mav;
 
 pub use crate::core::{Agent, Rejection, Tick};
 pub use config::{AgentConfig, AgentLaw, ConfigError};
