@@ -70,6 +70,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     let base = Scenario::load(&args.scenario)?;
     let law = match (&args.law, args.hops) {
         (Some(name), hops) => Some(LawChoice::parse_with_hops(name, hops)?),
+        // with --compare, --hops goes to the compared tvd-dn
+        (None, Some(_)) if args.compare.is_some() => None,
         (None, Some(hops)) => match base.control.law {
             LawChoice::TvdDn { .. } => Some(LawChoice::TvdDn { hops }),
             other => anyhow::bail!("--hops applies to tvd-dn, but the law is {other}"),
