@@ -4,12 +4,12 @@
 //! TVD-D1, the neighbours' published tracking terms w_j; u_n is eq 18; u_o is the
 //! subject's velocity (feed-forward).
 
-use crate::laws_shim::{Law, agent_tangential, compose, normal_term, tracking_term};
 use cinedome_coverage::CoverageError;
 use cinedome_coverage::cell::GeodesicCell;
 use cinedome_coverage::density::DensityField;
 use cinedome_coverage::geometry::{Hemisphere, Vec3};
 use cinedome_coverage::integrals::{CellIntegrals, integrate_cell};
+use cinedome_coverage::laws::{Law, agent_tangential, compose, normal_term, tracking_term};
 use cinedome_coverage::quadrature::QuadratureConfig;
 
 use crate::config::AgentLaw;
@@ -129,7 +129,9 @@ pub fn steer(input: &SteeringInput<'_>) -> Result<Steering, CoverageError> {
     let law = coverage_law(input.law);
     let integrals: CellIntegrals =
         integrate_cell(input.dome, &cell, input.density, input.t, law.needs(), input.quadrature);
-    let u_t = agent_tangential(law, &integrals, input.kappa, input.neighbour_tracking);
+    // The law's angular rate on the agent's own radius r_i, as `swarm::velocities` does.
+    let u_t = agent_tangential(law, &integrals, input.kappa, input.neighbour_tracking)?
+        * (input.radius / input.dome.radius);
     let u_n = normal_term(input.dome, &input.position, input.radius, input.kappa_n);
     let velocity = compose(u_t, u_n, input.feed_forward, input.max_speed);
     let tracking = tracking_term(&integrals, input.kappa);

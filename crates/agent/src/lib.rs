@@ -14,7 +14,6 @@ pub mod core;
 pub mod counters;
 pub mod driver;
 pub mod interest;
-mod laws_shim;
 pub mod limits;
 pub mod loopback;
 pub mod neighbours;
