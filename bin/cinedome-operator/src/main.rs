@@ -82,6 +82,9 @@ impl Plan {
     }
 }
 
+/// How long a command keeps its session open after its work.
+const LINGER: Duration = Duration::from_millis(300);
+
 /// Resolves on Ctrl-C or after `duration` seconds.
 async fn stop_after(duration: Option<f64>) {
     match duration {
@@ -121,6 +124,9 @@ async fn run(cli: Cli, plan: Plan) -> Result<()> {
     let session = net::open(&opts).await?;
     let query_timeout = Duration::from_secs_f64(cli.query_timeout);
     let result = dispatch(&cli, plan, &session, &keys, query_timeout).await;
+    // Let the last publications leave before the session closes (a close right after a
+    // put can drop it on the way through a hub).
+    tokio::time::sleep(LINGER).await;
     if let Err(e) = session.close().await {
         tracing::debug!(error = %e, "closing the session");
     }

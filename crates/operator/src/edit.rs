@@ -64,17 +64,21 @@ pub struct Current {
     pub scene: Option<SceneState>,
     pub density: Option<DensityUpdate>,
     pub target: Option<Target>,
+    /// Processes that answered the scene query (holders, even empty ones).
+    pub scene_holders: usize,
 }
 
 /// Ask the holders for the current scene, density and target (the latest of each).
 pub async fn fetch(session: &Session, keys: &Keys, timeout: Duration) -> Result<Current> {
-    let scenes = net::query_all(session, &scene_key(keys), timeout, SceneState::decode).await?;
+    let (scenes, scene_holders) =
+        net::query_counted(session, &scene_key(keys), timeout, SceneState::decode).await?;
     let densities = net::query_messages::<DensityUpdate>(session, &keys.density(), timeout).await?;
     let targets = net::query_messages::<Target>(session, &keys.target(), timeout).await?;
     Ok(Current {
         scene: scenes.into_iter().max_by_key(|s| s.scene.version),
         density: densities.into_iter().max_by_key(|d| d.version),
         target: targets.into_iter().max_by(|a, b| a.stamp.total_cmp(&b.stamp)),
+        scene_holders,
     })
 }
 
@@ -120,7 +124,7 @@ pub async fn run(
 ) -> Result<(SceneState, DensityUpdate, Option<u32>, bool)> {
     edit.validate()?;
     let current = fetch(session, keys, timeout).await?;
-    let held = current.scene.is_some();
+    let held = current.scene_holders > 0;
     if !held {
         tracing::warn!(
             "no scene holder answered: starting from the uniform density; run `cinedome-operator serve` so that the state outlives this command"

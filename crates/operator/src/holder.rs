@@ -82,11 +82,14 @@ fn lock(l: &Mutex<Latest>) -> std::sync::MutexGuard<'_, Latest> {
     l.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Answer with the held value; with nothing held, no reply (the query times out empty).
+/// Answer with the held value; with nothing held, an error reply saying so (so that the
+/// asker knows a holder exists).
 pub(crate) async fn reply(q: &zenoh::query::Query, key: &str, bytes: Option<Vec<u8>>) {
-    if let Some(b) = bytes
-        && let Err(e) = q.reply(key, b).encoding(Encoding::APPLICATION_JSON).await
-    {
+    let sent = match bytes {
+        Some(b) => q.reply(key, b).encoding(Encoding::APPLICATION_JSON).await,
+        None => q.reply_err("nothing held yet").await,
+    };
+    if let Err(e) = sent {
         tracing::warn!(%key, error = %e, "reply failed");
     }
 }

@@ -10,12 +10,15 @@ use zenoh::query::{ConsolidationMode, QueryTarget};
 
 use crate::error::{OperatorError, Result};
 
+/// The listener used when none is given: a free port on loopback.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:0";
+
 /// Where the session connects and listens.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct NetOptions {
     /// Endpoints to connect to, e.g. `tcp/127.0.0.1:7447`.
     pub connect: Vec<String>,
-    /// Endpoints to listen on.
+    /// Endpoints to listen on (default [`DEFAULT_LISTEN`]).
     pub listen: Vec<String>,
     /// Keep multicast scouting on (real fleets); off by default (local runs).
     pub multicast_scouting: bool,
@@ -33,14 +36,37 @@ pub async fn open(opts: &NetOptions) -> Result<Session> {
     if !opts.connect.is_empty() {
         set(&mut config, "connect/endpoints", list(&opts.connect))?;
     }
-    if !opts.listen.is_empty() {
-        set(&mut config, "listen/endpoints", list(&opts.listen))?;
-    } else {
-        // a pure client of the swarm needs no listener
-        set(&mut config, "listen/endpoints", "[]".into())?;
+    // Without a listener of its own, a peer that learns the other peers by gossip cannot
+    // be connected back to and its queries may miss holders; default to a loopback one.
+    let listen =
+        if opts.listen.is_empty() { vec![DEFAULT_LISTEN.to_string()] } else { opts.listen.clone() };
+    set(&mut config, "listen/endpoints", list(&listen))?;
+    let session = zenoh::open(config).await.map_err(OperatorError::zenoh)?;
+    if !opts.connect.is_empty() {
+        settle(&session).await;
     }
-    zenoh::open(config).await.map_err(OperatorError::zenoh)
+    Ok(session)
 }
+
+/// Wait (up to [`SETTLE_MAX`]) until a peer is connected, then [`SETTLE`] more for the
+/// routes and declarations through it: a one-shot command that publishes or queries at
+/// once would otherwise miss peers reached through a hub.
+async fn settle(session: &Session) {
+    let deadline = tokio::time::Instant::now() + SETTLE_MAX;
+    while session.info().peers_zid().await.next().is_none() {
+        if tokio::time::Instant::now() >= deadline {
+            tracing::warn!("no peer connected yet; publishing anyway");
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tokio::time::sleep(SETTLE).await;
+}
+
+/// Extra time for routes after the first peer connects.
+pub const SETTLE: Duration = Duration::from_millis(250);
+/// Longest wait for a first peer.
+pub const SETTLE_MAX: Duration = Duration::from_secs(3);
 
 /// Shared-clock time: UNIX seconds.
 pub fn now() -> f64 {
@@ -65,6 +91,17 @@ pub async fn query_all<T>(
     timeout: Duration,
     decode_fn: impl Fn(&[u8]) -> Result<T>,
 ) -> Result<Vec<T>> {
+    Ok(query_counted(session, key, timeout, decode_fn).await?.0)
+}
+
+/// Like [`query_all`], also counting the queryables that answered at all (a holder that
+/// holds nothing yet answers with an error reply).
+pub async fn query_counted<T>(
+    session: &Session,
+    key: &str,
+    timeout: Duration,
+    decode_fn: impl Fn(&[u8]) -> Result<T>,
+) -> Result<(Vec<T>, usize)> {
     let replies = session
         .get(key)
         .target(QueryTarget::All)
@@ -73,16 +110,18 @@ pub async fn query_all<T>(
         .await
         .map_err(OperatorError::zenoh)?;
     let mut out = Vec::new();
+    let mut answered = 0;
     while let Ok(reply) = replies.recv_async().await {
+        answered += 1;
         match reply.result() {
             Ok(sample) => match decode_fn(&sample.payload().to_bytes()) {
                 Ok(v) => out.push(v),
                 Err(e) => tracing::warn!(%key, error = %e, "ignoring a reply that does not decode"),
             },
-            Err(e) => tracing::debug!(%key, error = ?e, "error reply"),
+            Err(e) => tracing::debug!(%key, error = ?e, "error reply (holder without a value)"),
         }
     }
-    Ok(out)
+    Ok((out, answered))
 }
 
 /// Query a wire message type on `key` from every holder.
