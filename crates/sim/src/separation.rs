@@ -1,6 +1,7 @@
 //! Smallest distance between two drones, in O(N) expected time with a uniform grid.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use cinedome_coverage::geometry::Vec3;
 
@@ -23,7 +24,8 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
         });
     let ext = hi - lo;
     let face = (ext.x * ext.y).max(ext.y * ext.z).max(ext.x * ext.z);
-    let mut h = (face / points.len() as f64).sqrt().max(ext.max() * 1e-9);
+    // twice the mean spacing of N points spread over that face: one pass in practice
+    let mut h = 2.0 * (face / points.len() as f64).sqrt().max(ext.max() * 1e-9);
     if h <= 0.0 {
         return 0.0; // every point coincides
     }
@@ -51,7 +53,8 @@ fn grid_search(points: &[Vec3], lo: &Vec3, h: f64) -> Option<f64> {
         let q = (p - lo) / h;
         (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
     };
-    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::with_capacity(points.len());
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>, BuildHasherDefault<CellHasher>> =
+        HashMap::with_capacity_and_hasher(points.len(), Default::default());
     for (i, p) in points.iter().enumerate() {
         grid.entry(key(p)).or_default().push(i);
     }
@@ -74,6 +77,28 @@ fn grid_search(points: &[Vec3], lo: &Vec3, h: f64) -> Option<f64> {
     }
     let best = best.sqrt();
     (best < h).then_some(best)
+}
+
+/// A fast multiplicative hasher for small integer keys (the std SipHash dominated the
+/// search for 10,000 agents).
+#[derive(Debug, Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
 }
 
 #[cfg(test)]
