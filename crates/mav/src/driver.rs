@@ -55,6 +55,7 @@ impl Vehicle {
             pending: HashMap::new(),
             next_id: 0,
             sequence: 0,
+            reopen_at: None,
         };
         tracker.spawn(driver.run(request_rx, velocity_rx, shutdown.clone()));
         tracker.close();
@@ -175,7 +176,12 @@ struct Driver {
     pending: HashMap<OpId, Reply>,
     next_id: OpId,
     sequence: u8,
+    /// When to try reopening a closed stream transport.
+    reopen_at: Option<Instant>,
 }
+
+/// Wait between attempts to reopen a closed TCP/serial transport.
+const REOPEN_DELAY: Duration = Duration::from_secs(1);
 
 impl Driver {
     async fn run(
@@ -190,6 +196,9 @@ impl Driver {
         loop {
             let deadline = Instant::from_std(self.link.poll_timeout());
             let connected = self.transport.is_some();
+            // A deadline kept across iterations: a fresh 1 s sleep per iteration would
+            // never fire while heartbeats wake the loop every 0.5 s.
+            let reopen_at = self.reopen_at.unwrap_or_else(Instant::now);
             tokio::select! {
                 () = shutdown.cancelled() => break,
                 received = recv(&mut self.transport, &mut buf), if connected => {
@@ -212,7 +221,7 @@ impl Driver {
                     }
                     Err(_) => velocity_open = false,
                 },
-                () = tokio::time::sleep(Duration::from_secs(1)), if !connected => self.reopen().await,
+                () = tokio::time::sleep_until(reopen_at), if !connected => self.reopen().await,
                 () = tokio::time::sleep_until(deadline) => {}
             }
             self.link.handle_timeout(Instant::now().into_std());
@@ -221,11 +230,16 @@ impl Driver {
         info!(connection = %self.address, "vehicle link shut down");
     }
 
+    fn drop_transport(&mut self) {
+        self.transport = None;
+        self.reopen_at = Some(Instant::now() + REOPEN_DELAY);
+    }
+
     fn on_received(&mut self, received: std::io::Result<(usize, Option<SocketAddr>)>, buf: &[u8]) {
         match received {
             Ok((0, None)) => {
                 warn!(connection = %self.address, "vehicle stream closed; reconnecting");
-                self.transport = None;
+                self.drop_transport();
             }
             Ok((n, from)) => {
                 let now = Instant::now().into_std();
@@ -244,7 +258,7 @@ impl Driver {
                     .as_ref()
                     .is_some_and(|t| t.framing() == crate::codec::Framing::Stream)
                 {
-                    self.transport = None;
+                    self.drop_transport();
                 }
             }
         }
@@ -256,8 +270,12 @@ impl Driver {
                 info!(connection = %self.address, "vehicle transport reopened");
                 self.decoder = Decoder::new(t.framing());
                 self.transport = Some(t);
+                self.reopen_at = None;
             }
-            Err(e) => debug!(connection = %self.address, error = %e, "reopen failed"),
+            Err(e) => {
+                debug!(connection = %self.address, error = %e, "reopen failed");
+                self.reopen_at = Some(Instant::now() + REOPEN_DELAY);
+            }
         }
     }
 

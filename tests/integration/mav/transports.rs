@@ -57,6 +57,14 @@ async fn tcpout_detects_ardupilot_from_a_byte_stream() {
     let mut buf = vec![0u8; 1024];
     let n = within(2.0, "our heartbeat over TCP", stream.read(&mut buf)).await.expect("read");
     assert!(is_our_heartbeat(&buf[..n], Framing::Stream));
+    // The autopilot drops the connection (e.g. SITL restarted): the link dials again.
+    drop(stream);
+    let (mut stream, _) =
+        within(4.0, "reconnect over TCP", listener.accept()).await.expect("accepted again");
+    let n = within(3.0, "our heartbeat on the new connection", stream.read(&mut buf))
+        .await
+        .expect("read");
+    assert!(is_our_heartbeat(&buf[..n], Framing::Stream));
     shutdown.cancel();
 }
 
