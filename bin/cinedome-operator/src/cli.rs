@@ -261,6 +261,12 @@ pub struct ReplayArgs {
     /// Publish the recording again on the swarm's keys (with its timing).
     #[arg(long)]
     pub publish: bool,
+    /// Also write DIR/summary.json, DIR/metrics.csv and the E_S/E_CVT plot (metrics.svg/png).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Sampling period of metrics.csv and the plot (s).
+    #[arg(long, default_value = "0.5", value_parser = seconds)]
+    pub dt: f64,
     /// Replay speed factor for --publish.
     #[arg(long, default_value = "1", value_parser = |s: &str| parse::positive("speed", s))]
     pub speed: f64,

@@ -10,8 +10,9 @@ use anyhow::{Context, Result, bail};
 use cinedome_operator::edit::{self, Edit};
 use cinedome_operator::net::{self, NetOptions};
 use cinedome_operator::shots::ShotLibrary;
-use cinedome_operator::status::{SwarmTracker, render};
+use cinedome_operator::status::{DEFAULT_STALE_AFTER, SwarmTracker, render};
 use cinedome_operator::{command, holder, live, record, relay, runner};
+use cinedome_sim::plot::timeseries::{Curve, MetricsFigure};
 use cinedome_wire::Keys;
 use clap::Parser;
 use tracing_subscriber::EnvFilter;
@@ -82,6 +83,34 @@ impl Plan {
     }
 }
 
+/// `replay --out DIR`: the summary, the metrics over time and their plot (the simulator's
+/// E_S / E_CVT figure).
+fn write_replay(
+    dir: &std::path::Path,
+    summary: &str,
+    series: &record::Series,
+    file: &std::path::Path,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::write(dir.join("summary.json"), summary).context("writing summary.json")?;
+    std::fs::write(dir.join("metrics.csv"), series.csv()).context("writing metrics.csv")?;
+    let floor = |v: &[f64]| v.iter().map(|x| x.max(1e-12)).collect::<Vec<_>>();
+    let fig = MetricsFigure {
+        title: format!("replay of {}", file.display()),
+        curves: vec![Curve {
+            label: "recorded swarm".into(),
+            t: series.t.clone(),
+            e_s: floor(&series.e_s),
+            e_cvt: floor(&series.e_cvt),
+        }],
+    };
+    let files = cinedome_sim::plot::render(&fig, dir, "metrics")?;
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
 /// How long a command keeps its session open after its work.
 const LINGER: Duration = Duration::from_millis(300);
 
@@ -113,7 +142,16 @@ async fn run(cli: Cli, plan: Plan) -> Result<()> {
         && !r.publish
     {
         let summary = record::summarize(&keys, &cli.swarm, recs);
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        let json = serde_json::to_string_pretty(&summary)?;
+        println!("{json}");
+        if let Some(dir) = &r.out {
+            write_replay(
+                dir,
+                &json,
+                &record::series(&keys, recs, r.dt, DEFAULT_STALE_AFTER)?,
+                &r.file,
+            )?;
+        }
         return Ok(());
     }
     let opts = NetOptions {

@@ -159,6 +159,38 @@ async fn status_once_and_record_then_replay() {
     assert!(states >= 10, "{s}");
     assert!((s["agents"]["5"]["mean_ecvt"].as_f64().expect("mean") - 1.0).abs() < 1e-9);
     assert_eq!(s["last"]["agents"][0]["id"], 5);
+
+    // the same recording replays to the same summary, metrics and plot, every time
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for out in [&a, &b] {
+        let o = Command::new(BIN)
+            .args([
+                "--swarm",
+                swarm,
+                "replay",
+                file_s,
+                "--out",
+                out.to_str().expect("utf-8"),
+                "--dt",
+                "0.25",
+            ])
+            .output()
+            .expect("replay --out");
+        success(&o);
+    }
+    let read = |d: &std::path::Path, f: &str| std::fs::read(d.join(f)).expect(f);
+    let csv = String::from_utf8(read(&a, "metrics.csv")).expect("utf-8");
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(rows.len() >= 8, "{csv}");
+    assert!(rows.iter().any(|r| r.ends_with(",1")), "agent 5 counted: {csv}");
+    assert!(
+        rows.iter().filter(|r| r.ends_with(",1")).all(|r| r.contains(",1.000000000,")),
+        "E_CVT = 1: {csv}"
+    );
+    assert_eq!(read(&a, "metrics.csv"), read(&b, "metrics.csv"));
+    assert_eq!(read(&a, "summary.json"), read(&b, "summary.json"));
+    assert_eq!(read(&a, "metrics.svg"), read(&b, "metrics.svg"));
+    assert!(read(&a, "metrics.png").len() > 1000);
     hub.close().await.expect("close");
 }
 

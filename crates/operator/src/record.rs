@@ -295,6 +295,79 @@ pub fn summarize(keys: &Keys, swarm: &str, recs: &[Recorded]) -> ReplaySummary {
     }
 }
 
+/// The swarm's aggregate metrics over time, from a recording: at every `dt`, over the
+/// agents heard from in the last `stale_after` seconds, E_S = Σ|‖x_i − o‖ − r_i| (agents
+/// after the first target) and E_CVT = Σ‖p_i − c_i‖ (section IV of the paper).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Series {
+    /// Seconds since the first message.
+    pub t: Vec<f64>,
+    pub e_s: Vec<f64>,
+    pub e_cvt: Vec<f64>,
+    /// Agents counted at each sample.
+    pub agents: Vec<usize>,
+}
+
+impl Series {
+    /// `t,e_s,e_cvt,agents` lines with a header.
+    pub fn csv(&self) -> String {
+        let mut out = String::from("t,e_s,e_cvt,agents\n");
+        for k in 0..self.t.len() {
+            out.push_str(&format!(
+                "{:.3},{:.9},{:.9},{}\n",
+                self.t[k], self.e_s[k], self.e_cvt[k], self.agents[k]
+            ));
+        }
+        out
+    }
+}
+
+/// Sample the aggregate metrics of a recording every `dt` seconds.
+pub fn series(keys: &Keys, recs: &[Recorded], dt: f64, stale_after: f64) -> Result<Series> {
+    let dt = crate::parse::check_positive("dt", dt)?;
+    let mut out = Series::default();
+    let Some(first) = recs.first().map(|r| r.log_time) else {
+        return Ok(out);
+    };
+    let mut latest: BTreeMap<u32, (AgentState, f64)> = BTreeMap::new();
+    let mut target: Option<cinedome_coverage::geometry::Vec3> = None;
+    let mut next = 0.0;
+    let sample = |now: f64,
+                      latest: &BTreeMap<u32, (AgentState, f64)>,
+                      target: Option<cinedome_coverage::geometry::Vec3>,
+                      out: &mut Series| {
+        let live: Vec<&AgentState> =
+            latest.values().filter(|(_, at)| now - at <= stale_after).map(|(s, _)| s).collect();
+        out.t.push(now);
+        out.e_cvt.push(live.iter().map(|s| (s.projection - s.centroid).norm()).sum());
+        out.e_s.push(target.map_or(0.0, |o| {
+            live.iter().map(|s| ((s.position - o).norm() - s.radius).abs()).sum()
+        }));
+        out.agents.push(live.len());
+    };
+    for r in recs {
+        let now = r.log_time.saturating_sub(first) as f64 / 1e9;
+        while now >= next + dt {
+            next += dt;
+            sample(next, &latest, target, &mut out);
+        }
+        match kind_of(keys, &r.key) {
+            "state" => {
+                if let Ok(s) = decode::<AgentState>(&r.payload) {
+                    latest.insert(s.id, (s, now));
+                }
+            }
+            "target" => {
+                if let Ok(t) = decode::<cinedome_wire::Target>(&r.payload) {
+                    target = Some(t.position);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -335,6 +408,35 @@ mod tests {
         assert!((sum.agents[&1].mean_ecvt - 1.0).abs() < 1e-12);
         assert_eq!(sum.last.agents.len(), 1);
         assert_eq!(sum.last.agents[0].alive, Some(true));
+    }
+
+    #[test]
+    fn series_samples_the_aggregate_metrics() {
+        let keys = Keys::new("t").unwrap();
+        let key = |id| keys.agent_state(cinedome_wire::Bin { ring: 0, sector: 0 }, id);
+        let target = cinedome_wire::Target {
+            schema: cinedome_wire::SCHEMA_VERSION,
+            stamp: 0.0,
+            position: Vec3::zeros(),
+            velocity: Vec3::zeros(),
+            radius: None,
+            prediction: vec![],
+        };
+        let a = state(1, Vec3::new(0.0, 9.0, 0.0), Vec3::new(0.0, 8.0, 0.0)); // E_S 1, E_CVT 1
+        let b = state(2, Vec3::new(8.0, 0.0, 0.0), Vec3::new(8.0, 0.5, 0.0)); // E_S 0, E_CVT 0.5
+        let recs = vec![
+            Recorded { key: keys.target(), log_time: 0, payload: encode(&target) },
+            Recorded { key: key(1), log_time: 100_000_000, payload: encode(&a) },
+            Recorded { key: key(2), log_time: 1_100_000_000, payload: encode(&b) },
+            Recorded { key: key(2), log_time: 5_000_000_000, payload: encode(&b) },
+        ];
+        let s = series(&keys, &recs, 1.0, 2.0).unwrap();
+        assert_eq!(s.t.len(), 5);
+        assert_eq!(s.agents[..], [1, 2, 1, 0, 0]);
+        assert!((s.e_cvt[1] - 1.5).abs() < 1e-12 && (s.e_s[1] - 1.0).abs() < 1e-12);
+        assert!((s.e_cvt[2] - 0.5).abs() < 1e-12, "agent 1 is stale by t = 3");
+        assert!(s.csv().starts_with("t,e_s,e_cvt,agents\n1.000,"));
+        assert!(series(&keys, &recs, 0.0, 2.0).is_err());
     }
 
     #[test]
