@@ -1,3 +1,4 @@
 //! Workspace integration tests: real Zenoh sessions and MAVLink over UDP on loopback.
-mod operator;
+mod agents;
 mod mav;
+mod operator;
