@@ -13,7 +13,7 @@ use crate::controller::Snapshot;
 
 /// Heat-map resolution (cells per side).
 const GRID: usize = 90;
-/// Dynamic range of the heat map (nats of φ below its maximum).
+/// Largest dynamic range of the heat map (nats of φ below its maximum).
 const LN_RANGE: f64 = 12.0;
 /// Above this many agents the cells' arcs are not drawn (the figure would be a blur).
 const MAX_CELLS_DRAWN: usize = 3000;
@@ -55,9 +55,11 @@ impl SnapshotFigure {
             }
         }
         let top = cells.iter().map(|c| c.2).fold(f64::NEG_INFINITY, f64::max);
+        let bottom = cells.iter().map(|c| c.2).fold(f64::INFINITY, f64::min).max(top - LN_RANGE);
+        let span = (top - bottom).max(1e-9);
         chart
             .draw_series(cells.iter().map(|&(x, y, ln_phi)| {
-                let s = if top.is_finite() { 1.0 + (ln_phi - top) / LN_RANGE } else { 0.0 };
+                let s = if top.is_finite() { (ln_phi - bottom) / span } else { 0.0 };
                 let h = step / 2.0;
                 Rectangle::new([(x - h, y - h), (x + h, y + h)], colors::ramp(s).filled())
             }))
@@ -118,7 +120,7 @@ impl Figure for SnapshotFigure {
         let (root, legend) = root.split_vertically(root.dim_in_pixel().1.saturating_sub(28));
         legend
             .draw_text(
-                "top-down equal-area view, rim = equator; colour = ln φ (12 nats); \
+                "top-down equal-area view, rim = equator; colour = ln φ (min to max, at most 12 nats); \
                  white = cell arcs; black = p_i; red = toward c_i",
                 &(FONT, 13).into_text_style(&legend),
                 (14, 6),
