@@ -8,6 +8,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod cells;
+mod demo;
 mod run;
 mod vehicles;
 
@@ -30,6 +31,8 @@ enum Command {
     Vehicles(vehicles::VehiclesArgs),
     /// Simulate a scenario (configs/scenarios/*.toml): metrics.csv, summary.json, figures.
     Run(run::RunArgs),
+    /// The whole system on one machine: simulated vehicles, agents, a scripted operator.
+    Demo(demo::DemoArgs),
 }
 
 fn main() -> Result<()> {
@@ -38,5 +41,6 @@ fn main() -> Result<()> {
         Command::Cells(args) => cells::run(&args),
         Command::Vehicles(args) => vehicles::run(args),
         Command::Run(args) => run::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }
