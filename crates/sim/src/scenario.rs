@@ -5,6 +5,43 @@
 //! Keys are kebab-case and unknown keys are errors; [`Scenario::validate`] checks every
 //! value and its message names the field, e.g.
 //! `scenario.density.hotspots[0].sigma must be > 0 and finite, got 0`.
+//!
+//! ```
+//! use cinedome_sim::scenario::Scenario;
+//! let s = Scenario::from_toml(r#"
+//!     name = "doc"
+//!     duration = 2.0
+//!     dt = 0.01
+//!     [dome]
+//!     radius = 8.0
+//!     [subject]
+//!     motion = "circle"              # or "static" (position), "line" (start, velocity)
+//!     center = [0.0, 0.0, 0.0]
+//!     radius = 10.0
+//!     frequency = 0.033              # Hz
+//!     [density]                      # eq 28: floor + sum of Gaussian hot spots
+//!     [[density.hotspots]]
+//!     polar = 0.785                  # rad from +z
+//!     azimuth = -0.785               # rad from +x toward +y
+//!     azimuth-rate = -0.314          # rad/s
+//!     sigma = 2.2                    # m of geodesic distance
+//!     amplitude = 10.0               # or a > 0, f > 0 for A(t) = (a+1) + a sin(2πft)
+//!     [swarm]
+//!     n = 30
+//!     seed = 30
+//!     init = { kind = "random-cap", polar-max = 1.3 }   # or "spiral", "positions"
+//!     [control]
+//!     law = "tvd-d1"                 # lloyd, tvd-d0, tvd-d1, tvd-dn:N, tvd-c, tvd-d1-tangent
+//!     kappa = 25.0
+//!     kappa-n = 50.0
+//!     max-speed = 8.0
+//!     saturation = "priority"        # or "uniform"
+//!     [dynamics]
+//!     model = "single-integrator"    # integrator = "rk4"; or model = "multicopter"
+//! "#)?;
+//! assert_eq!(s.steps(), 200);
+//! # Ok::<(), cinedome_sim::SimError>(())
+//! ```
 
 use std::path::Path;
 
