@@ -1,4 +1,5 @@
 //! Workspace integration tests: real Zenoh sessions and MAVLink over UDP on loopback.
 mod agents;
+mod demo;
 mod mav;
 mod operator;
