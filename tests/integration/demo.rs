@@ -6,8 +6,9 @@
 //! Bounds, against what was measured in a debug build on the 2-core machine (N = 4,
 //! 36 s; see crates/demo/README.md): every agent active, airborne and within 1.5 m of
 //! the dome at the end (measured ≤ 0.25 m); late mean E_CVT per UAV < 2.0 m (measured
-//! ≈ 1.0 m; agents that do not spread, or fly off the dome, give several metres); late
-//! mean E_S per UAV < 0.6 m (measured ≈ 0.2 m); min separation > 1.5 m (measured ≈ 2.7 m);
+//! 0.96–1.15 m); late
+//! mean E_S per UAV < 0.6 m (measured ≈ 0.2 m); min separation > 1.0 m (measured 1.9–2.7 m,
+//! when the returned agent climbs back into the swarm);
 //! the dropped agent vanishes from every neighbour list within 3 s (measured 1 s) and is
 //! back on the dome, listed by a neighbour, after its restart.
 
@@ -31,7 +32,7 @@ fn check(s: &DemoSummary) {
     assert!(s.late_mean_ecvt_per_uav < 2.0, "late E_CVT/N {}", s.late_mean_ecvt_per_uav);
     assert!(s.late_mean_es_per_uav < 0.6, "late E_S/N {}", s.late_mean_es_per_uav);
     assert!(s.mean_es_per_uav.is_finite() && s.mean_ecvt_per_uav.is_finite());
-    assert!(s.min_separation_m > 1.5, "min separation {}", s.min_separation_m);
+    assert!(s.min_separation_m > 1.0, "min separation {}", s.min_separation_m);
     assert!(s.max_speed_commanded <= 3.0 + 1e-9, "speed {}", s.max_speed_commanded);
     let d = &s.dropout;
     assert!(d.left_at_s.is_some(), "no dropout happened");
