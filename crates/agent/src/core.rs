@@ -385,10 +385,13 @@ impl Agent {
     /// One control period.
     pub fn tick(&mut self, now: f64) -> Tick {
         let period = self.cfg.period();
-        self.next_tick = if self.next_tick.is_finite() && now < self.next_tick + period {
+        // An early tick (new density, command) keeps the schedule; a late one restarts it.
+        self.next_tick = if !self.next_tick.is_finite() || now >= self.next_tick + period {
+            now + period
+        } else if now >= self.next_tick {
             self.next_tick + period
         } else {
-            now + period
+            self.next_tick
         };
         for id in self.neighbours.expire(now, self.cfg.timeouts.neighbour) {
             self.counters.leaves += 1;

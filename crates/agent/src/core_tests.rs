@@ -287,3 +287,17 @@ fn large_swarms_listen_to_a_bounded_part_of_the_dome() {
         assert!(t.state.neighbours.len() >= 3, "agent {i}: {:?}", t.state.neighbours);
     }
 }
+
+#[test]
+fn early_ticks_keep_the_schedule() {
+    let mut a = Agent::new(1, config(AgentLaw::Lloyd)).unwrap();
+    assert_eq!(a.poll_timeout(), f64::NEG_INFINITY);
+    a.tick(T0);
+    assert!((a.poll_timeout() - (T0 + 0.1)).abs() < 1e-9);
+    a.tick(T0 + 0.03); // a density arrived
+    assert!((a.poll_timeout() - (T0 + 0.1)).abs() < 1e-9);
+    a.tick(T0 + 0.1);
+    assert!((a.poll_timeout() - (T0 + 0.2)).abs() < 1e-9);
+    a.tick(T0 + 5.0); // the loop stalled
+    assert!((a.poll_timeout() - (T0 + 5.1)).abs() < 1e-9);
+}

@@ -110,6 +110,7 @@ pub async fn run(
     query_current(&session, &keys, &inbox);
 
     let mut ticks = 0u64;
+    let mut yaw = 0.0;
     loop {
         let wait = (agent.poll_timeout() - shared_clock_now()).clamp(0.0, 1.0);
         let tick_now = tokio::select! {
@@ -135,6 +136,7 @@ pub async fn run(
         {
             tracing::warn!(agent = id, ?action, error = %e, "vehicle refused the action");
         }
+        yaw = tick.command.yaw;
         if let Err(e) = vehicle.send_velocity(&tick.command) {
             tracing::warn!(agent = id, error = %e, "vehicle refused the setpoint");
         }
@@ -149,7 +151,7 @@ pub async fn run(
             states.follow(&session, &keys, &inbox, agent.interest()).await?;
         }
     }
-    let yaw = 0.0;
+    // Leave the vehicle stopped, still facing the subject.
     let _ = vehicle.send_velocity(&VelocityCommand::hold(yaw));
     drop(states);
     drop(fixed);
