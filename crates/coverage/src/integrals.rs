@@ -37,7 +37,9 @@ use serde::Serialize;
 use crate::cell::{Boundary, GeodesicCell};
 use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
-use crate::quadrature::{Integrand, QuadratureConfig, Region, integrate_arc, integrate_regions};
+use crate::quadrature::{
+    Integrand, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
+};
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
 pub const DEGENERATE_MASS_RATIO: f64 = 0.1;
@@ -120,9 +122,9 @@ struct AreaIntegrand<'a, F> {
     features: &'a [DensityFeature],
     /// Whether ∂φ/∂t is needed (TVD laws); Lloyd skips it.
     with_rate: bool,
-    /// Trust a single rule on regions much smaller than the integrand's length scale
-    /// (off for tolerances below that rule's guaranteed ~1e-11, e.g. reference runs).
-    trust_smooth: bool,
+    /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
+    /// below 1e-11) always uses the pair and its error estimate.
+    trust_tol: Option<f64>,
 }
 
 /// Extent of a region over the smallest local length scale of the integrand there: the
@@ -219,12 +221,9 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         near_unresolved(self.features, points, size)
     }
 
-    fn smoothness_ratio(&self, points: &[Vec3], size: f64) -> f64 {
-        if self.trust_smooth {
-            smoothness_ratio(self.features, points, size)
-        } else {
-            f64::INFINITY
-        }
+    fn trusted_rule(&self, points: &[Vec3], size: f64) -> Option<TrustedRule> {
+        let tol = self.trust_tol?;
+        TrustedRule::for_ratio(smoothness_ratio(self.features, points, size), tol)
     }
 }
 
@@ -339,7 +338,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
         offset: Vec3::zeros(),
         features: &features,
         with_rate: what >= Derivatives::Time,
-        trust_smooth: cfg.rel_tol >= 1e-11,
+        // a tenth of the tolerance: the remainder model is an estimate, not a bound
+        trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.1 * cfg.rel_tol),
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.

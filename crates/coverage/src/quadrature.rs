@@ -169,19 +169,35 @@ pub(crate) trait Integrand<const K: usize> {
     fn must_split(&self, _points: &[Vec3], _size: f64) -> bool {
         false
     }
-    /// The region's extent over the integrand's smallest local length scale there, if
-    /// known. Below [`TRUST_LOW`] the degree-5 rule alone is trusted, below
-    /// [`TRUST_HIGH`] the degree-8 rule alone (their Taylor remainders are then below
-    /// ~1e-11 of the integral); above, the pair and its error estimate are used.
-    fn smoothness_ratio(&self, _points: &[Vec3], _size: f64) -> f64 {
-        f64::INFINITY
+    /// Whether a single rule can be trusted on this region without an error estimate
+    /// (see [`TrustedRule`]); `None` uses the pair and its estimate.
+    fn trusted_rule(&self, _points: &[Vec3], _size: f64) -> Option<TrustedRule> {
+        None
     }
 }
 
-/// See [`Integrand::smoothness_ratio`]: (0.05)⁶/6! ≈ 2e-11.
-pub(crate) const TRUST_LOW: f64 = 0.05;
-/// See [`Integrand::smoothness_ratio`]: (0.2)⁹/9! ≈ 1.4e-12.
-pub(crate) const TRUST_HIGH: f64 = 0.2;
+/// A single rule trusted a priori on a region much smaller than the integrand's local
+/// length scale ℓ: with ρ = size/ℓ, the Taylor remainder of the degree-d rule is about
+/// ρ^(d+1)/(d+1)!, so the degree-5 rule is trusted when ρ⁶/6! ≤ tol and the degree-8 rule
+/// when ρ⁹/9! ≤ tol (see [`TrustedRule::for_ratio`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum TrustedRule {
+    Low,
+    High,
+}
+
+impl TrustedRule {
+    /// The cheapest rule whose remainder model is within `tol` at ratio `rho`.
+    pub(crate) fn for_ratio(rho: f64, tol: f64) -> Option<Self> {
+        if rho.powi(6) / 720.0 <= tol {
+            Some(TrustedRule::Low)
+        } else if rho.powi(9) / 362_880.0 <= tol {
+            Some(TrustedRule::High)
+        } else {
+            None
+        }
+    }
+}
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
 fn extent(points: &[Vec3]) -> f64 {
@@ -232,13 +248,10 @@ impl<const K: usize> Region<K> {
         let rules = Rules::get();
         let size = extent(&tri);
         let forced = depth < max_depth && f.must_split(&tri, size);
-        if !forced {
-            let ratio = f.smoothness_ratio(&tri, size);
-            if ratio < TRUST_HIGH {
-                let rule = if ratio < TRUST_LOW { &rules.low } else { &rules.high };
-                let high = apply_rule(rule, &tri, f);
-                return Region { tri, high, diff: [0.0; K], depth, forced };
-            }
+        if !forced && let Some(trusted) = f.trusted_rule(&tri, size) {
+            let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
+            let high = apply_rule(rule, &tri, f);
+            return Region { tri, high, diff: [0.0; K], depth, forced };
         }
         let high = apply_rule(&rules.high, &tri, f);
         let diff = if forced {
