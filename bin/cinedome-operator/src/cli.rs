@@ -272,8 +272,15 @@ pub struct ReplayArgs {
     pub speed: f64,
 }
 
+/// Longest duration accepted (s): about 30 years.
+const MAX_SECONDS: f64 = 1e9;
+
 fn seconds(s: &str) -> Result<f64, String> {
-    parse::positive("seconds", s).map_err(|e| e.to_string())
+    let v = parse::positive("seconds", s).map_err(|e| e.to_string())?;
+    if v > MAX_SECONDS {
+        return Err(format!("invalid seconds: {v} is more than {MAX_SECONDS:e}"));
+    }
+    Ok(v)
 }
 
 fn metres(s: &str) -> Result<f64, String> {
@@ -471,6 +478,8 @@ mod tests {
             ),
             (vec!["target", "fixed", "1,inf,0"], "position"),
             (vec!["target", "--rate", "0", "fixed", "0,0,0"], "rate"),
+            (vec!["target", "--duration", "1e300", "fixed", "0,0,0"], "seconds"),
+            (vec!["swarm", "start", "--timeout", "0"], "seconds"),
             (
                 vec![
                     "hotspot",

@@ -177,6 +177,12 @@ pub async fn record(
 /// records are skipped: tokens belong to live agents). Returns the count published.
 pub async fn republish(session: &Session, recs: &[Recorded], speed: f64) -> Result<u64> {
     let speed = crate::parse::check_positive("speed", speed)?;
+    if !(1e-3..=1e3).contains(&speed) {
+        return Err(OperatorError::invalid(
+            "speed",
+            format!("must be within [0.001, 1000], got {speed}"),
+        ));
+    }
     let Some(first) = recs.first().map(|r| r.log_time) else {
         return Ok(0);
     };
@@ -322,9 +328,15 @@ impl Series {
     }
 }
 
+/// Finest sampling period of [`series`] (s).
+pub const MIN_DT: f64 = 1e-3;
+
 /// Sample the aggregate metrics of a recording every `dt` seconds.
 pub fn series(keys: &Keys, recs: &[Recorded], dt: f64, stale_after: f64) -> Result<Series> {
     let dt = crate::parse::check_positive("dt", dt)?;
+    if dt < MIN_DT {
+        return Err(OperatorError::invalid("dt", format!("at least {MIN_DT} s, got {dt}")));
+    }
     let mut out = Series::default();
     let Some(first) = recs.first().map(|r| r.log_time) else {
         return Ok(out);
@@ -333,9 +345,9 @@ pub fn series(keys: &Keys, recs: &[Recorded], dt: f64, stale_after: f64) -> Resu
     let mut target: Option<cinedome_coverage::geometry::Vec3> = None;
     let mut next = 0.0;
     let sample = |now: f64,
-                      latest: &BTreeMap<u32, (AgentState, f64)>,
-                      target: Option<cinedome_coverage::geometry::Vec3>,
-                      out: &mut Series| {
+                  latest: &BTreeMap<u32, (AgentState, f64)>,
+                  target: Option<cinedome_coverage::geometry::Vec3>,
+                  out: &mut Series| {
         let live: Vec<&AgentState> =
             latest.values().filter(|(_, at)| now - at <= stale_after).map(|(s, _)| s).collect();
         out.t.push(now);
@@ -437,6 +449,7 @@ mod tests {
         assert!((s.e_cvt[2] - 0.5).abs() < 1e-12, "agent 1 is stale by t = 3");
         assert!(s.csv().starts_with("t,e_s,e_cvt,agents\n1.000,"));
         assert!(series(&keys, &recs, 0.0, 2.0).is_err());
+        assert!(series(&keys, &recs, 1e-9, 2.0).unwrap_err().to_string().contains("dt"));
     }
 
     #[test]

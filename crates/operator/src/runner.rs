@@ -14,6 +14,9 @@ use crate::net;
 use crate::parse::check_positive;
 use crate::trajectory::Trajectory;
 
+/// Highest publication rate accepted (Hz).
+pub const MAX_RATE: f64 = 1000.0;
+
 /// How the track is published.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TargetOptions {
@@ -37,6 +40,12 @@ impl TargetOptions {
     /// Check every value; the message names it.
     pub fn validate(&self) -> Result<()> {
         check_positive("rate", self.rate)?;
+        if self.rate > MAX_RATE {
+            return Err(OperatorError::invalid(
+                "rate",
+                format!("at most {MAX_RATE} Hz, got {}", self.rate),
+            ));
+        }
         check_positive("horizon", self.horizon)?;
         check_positive("step", self.step)?;
         if let Some(r) = self.radius {
@@ -151,6 +160,7 @@ mod tests {
     fn bad_options_are_named() {
         for (o, name) in [
             (TargetOptions { rate: 0.0, ..Default::default() }, "rate"),
+            (TargetOptions { rate: 1e9, ..Default::default() }, "rate"),
             (TargetOptions { step: f64::NAN, ..Default::default() }, "step"),
             (TargetOptions { horizon: 1000.0, step: 0.1, ..Default::default() }, "horizon"),
             (TargetOptions { radius: Some(-8.0), ..Default::default() }, "radius"),
