@@ -159,9 +159,10 @@ impl DemoConfig {
             takeoff_timeout: 20.0,
             world: WorldConfig::OffsetEnu([s.x, s.y, s.z]),
             limits: Limits { max_speed: 4.0, min_altitude: 1.2, ..Limits::default() },
+            // A dead agent's drone is an obstacle the others do not see: land it soon.
             watchdog: WatchdogConfig {
-                stale_after: 0.5,
-                action_after: 1.5,
+                stale_after: 0.3,
+                action_after: 0.6,
                 action: FailsafeAction::Land,
             },
             ..VehicleConfig::default()
@@ -177,7 +178,7 @@ impl DemoConfig {
                 [s.x, s.y, s.z]
             }),
             takeoff_speed: 2.5,
-            land_speed: 1.5,
+            land_speed: 2.5,
             disarm_after_land: 1.0,
             rates: Rates { heartbeat: 2.0, ..Rates::default() },
             ..SimConfig::default()

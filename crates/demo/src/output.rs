@@ -22,6 +22,9 @@ use crate::{DemoError, Result};
 
 /// An agent within this distance (m) of the dome counts as on it.
 pub const ON_DOME: f64 = 1.5;
+/// A returned agent counts as back in the swarm only above this height (m): on its pad
+/// it is near the dome's rim but not flying.
+pub const REJOIN_ALTITUDE: f64 = 1.0;
 
 /// Counts kept by the operator's script.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]

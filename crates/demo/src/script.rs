@@ -344,6 +344,7 @@ async fn timeline(
         if let (Some(back), None) = (dropout.returned_at_s, dropout.absorbed_after_s)
             && let Some(s) = recorder.fresh_state(k)
             && s.mode == cinedome_wire::Mode::Active
+            && s.position.z > output::REJOIN_ALTITUDE
             && recorder.off_surface(&s.position).is_some_and(|e| e < output::ON_DOME)
             && recorder.listed_by_others(k)
         {
