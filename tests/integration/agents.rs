@@ -280,9 +280,35 @@ fn centralized(start: &[Vec3], law: Law, kappa: f64, seconds: f64) -> (Vec<Vec3>
     (x, m)
 }
 
+/// The smallest, over all pairings, of the largest distance between paired points.
+fn best_matching(a: &[Vec3], b: &[Vec3]) -> f64 {
+    fn go(a: &[Vec3], b: &[Vec3], used: &mut Vec<bool>, i: usize, worst: f64, best: &mut f64) {
+        if worst >= *best {
+            return;
+        }
+        if i == a.len() {
+            *best = worst;
+            return;
+        }
+        for j in 0..b.len() {
+            if !used[j] {
+                used[j] = true;
+                go(a, b, used, i + 1, worst.max((a[i] - b[j]).norm()), best);
+                used[j] = false;
+            }
+        }
+    }
+    let mut best = f64::INFINITY;
+    go(a, b, &mut vec![false; b.len()], 0, 0.0, &mut best);
+    best
+}
+
+/// κ = κ_n of the convergence comparison (1/s).
+const KAPPA_CONVERGE: f64 = 4.0;
+
 /// Stated tolerance: the distributed swarm ends within this aggregate E_CVT (m, 6 agents)...
 const E_CVT_TOLERANCE: f64 = 0.15;
-/// ...and every agent within this distance of its centralized counterpart (m).
+/// ...and, paired up, every agent within this distance of a centralized position (m).
 const POSITION_TOLERANCE: f64 = 0.5;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -312,12 +338,18 @@ async fn six_agents_converge_to_the_centralized_configuration() {
     let agents: Vec<_> = start
         .iter()
         .enumerate()
-        .map(|(i, x)| spawn_agent(i as u32, agent_config(port, "converge", law), *x))
+        .map(|(i, x)| {
+            // A faster gain so that the slow modes of the CVT settle within the test.
+            let mut cfg = agent_config(port, "converge", law);
+            cfg.gains.kappa = KAPPA_CONVERGE;
+            cfg.gains.kappa_n = KAPPA_CONVERGE;
+            spawn_agent(i as u32, cfg, *x)
+        })
         .collect();
-    let (x_central, m_central) = centralized(&start, Law::TvdD0, 2.0, 60.0);
+    let (x_central, m_central) = centralized(&start, Law::TvdD0, KAPPA_CONVERGE, 60.0);
     assert!(m_central.e_cvt < 0.03, "centralized loop did not converge: {m_central:?}");
     let converged = watch
-        .wait_for(45.0, |o| {
+        .wait_for(50.0, |o| {
             let s: Vec<_> = (0..n).filter_map(|i| o.latest.get(&i)).collect();
             s.len() == n as usize
                 && s.iter().all(|s| s.density_version == 1)
@@ -337,9 +369,10 @@ async fn six_agents_converge_to_the_centralized_configuration() {
     assert!(m_distributed.e_cvt < E_CVT_TOLERANCE, "{m_distributed:?}");
     assert!(m_distributed.e_s < 0.05 * f64::from(n), "{m_distributed:?}");
     assert!((m_distributed.cost - m_central.cost).abs() < 0.02 * m_central.cost);
-    for (i, (xd, xc)) in x_distributed.iter().zip(&x_central).enumerate() {
-        assert!((xd - xc).norm() < POSITION_TOLERANCE, "agent {i}: {xd:?} vs centralized {xc:?}");
-    }
+    // Agents are interchangeable: the same configuration means the same set of points
+    // (asynchronous timing may hand a spot to a different agent than the centralized loop).
+    let worst = best_matching(&x_distributed, &x_central);
+    assert!(worst < POSITION_TOLERANCE, "configurations differ by {worst} m");
     assert_eq!(watch.observed.lock().unwrap().bad_commands, 0);
     for a in agents {
         a.shutdown().await;
