@@ -2,10 +2,11 @@
 //! evaluation of the cells and their integrals (eqs 13–15, 21–26), the commands of eq 17
 //! for the chosen law (eqs 19, 20, 27 and the tangent variant), and the metrics.
 //!
-//! With `saturation = "uniform"` the commands are the coverage crate's
-//! `swarm::velocities` (eq 17, the whole sum saturated); with `"priority"` the same
-//! u_t (`SwarmEvaluation::tangential_velocities`) and u_n (eq 18, `laws::normal_term`)
-//! are composed by [`crate::saturation::priority`].
+//! With `saturation = "priority"` the commands are the coverage crate's
+//! `swarm::velocities` (eq 17 composed by `laws::compose`, feed-forward and normal term
+//! first); with `"uniform"` the same u_t (`SwarmEvaluation::tangential_velocities`), u_n
+//! (eq 18, `laws::normal_term`) and u_o are summed and the sum is scaled to the limit
+//! ([`crate::saturation::uniform`]).
 
 use std::time::Instant;
 
@@ -18,7 +19,7 @@ use cinedome_coverage::swarm::{self, SwarmEvaluation, SwarmEvaluator};
 use crate::controller::{ControlStep, Controller, Snapshot, clamp_to_dome};
 use crate::error::SimError;
 use crate::law::LawChoice;
-use crate::saturation::{Saturation, priority};
+use crate::saturation::{Saturation, uniform};
 use crate::scenario::Scenario;
 
 /// The coverage crate's law for a name.
@@ -97,7 +98,7 @@ impl Controller for CoverageController {
         self.times[0] += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
         let commands = match self.saturation {
-            Saturation::Uniform => swarm::velocities(
+            Saturation::Priority => swarm::velocities(
                 dome,
                 positions,
                 &eval,
@@ -108,7 +109,7 @@ impl Controller for CoverageController {
                 self.max_speed,
             )
             .map_err(|source| SimError::Coverage { t, source })?,
-            Saturation::Priority => {
+            Saturation::Uniform => {
                 let tangential = eval
                     .tangential_velocities(self.law, self.gains.kappa)
                     .map_err(|source| SimError::Coverage { t, source })?;
@@ -120,7 +121,7 @@ impl Controller for CoverageController {
                         // as `swarm::velocities`: the same angular rate on a dome of radius r_i
                         let u_t = u_t * (r_i / dome.radius);
                         let u_n = normal_term(dome, x, r_i, self.gains.kappa_n);
-                        priority(u_n + target_velocity, u_t, self.max_speed)
+                        uniform(u_t + u_n + target_velocity, self.max_speed)
                     })
                     .collect()
             }

@@ -1,14 +1,16 @@
 //! Saturation of the command of eq 17 at the speed limit.
 //!
-//! * `uniform` scales the whole sum u_t + u_n + u_o down to the limit (the coverage crate's
-//!   `laws::compose`). Far from a CVT the large coverage term then also shrinks the
-//!   subject feed-forward u_o and the normal term u_n, so the swarm lags the moving dome
-//!   and leaves its surface exactly when it moves fastest.
-//! * `priority` keeps u_n + u_o (following the subject and staying on the dome come first)
-//!   and gives the coverage term u_t whatever speed is left: the largest s ∈ [0, 1] with
-//!   ‖u_n + u_o + s·u_t‖ ≤ v_max. Directions are unchanged below the limit.
+//! * `priority` is the coverage crate's [`laws::compose`]: the subject feed-forward u_o
+//!   first, then the normal term u_n (following the subject and staying on the dome come
+//!   first), and the coverage term u_t gets whatever speed is left — the largest
+//!   s ∈ [0, 1] with ‖u_o + u_n + s·u_t‖ ≤ v_max. Directions are unchanged below the limit.
+//! * `uniform` scales the whole sum u_t + u_n + u_o down to the limit. Far from a CVT the
+//!   large coverage term then also shrinks u_o and u_n, so the swarm lags the moving dome
+//!   and leaves its surface exactly when it moves fastest (kept for comparison).
 
 use cinedome_coverage::geometry::Vec3;
+#[cfg(test)]
+use cinedome_coverage::laws;
 use serde::{Deserialize, Serialize};
 
 /// How a command above the speed limit is brought back to it.
@@ -18,27 +20,8 @@ pub enum Saturation {
     /// Scale the whole command.
     #[default]
     Uniform,
-    /// Keep u_n + u_o, scale only u_t.
+    /// Keep u_o + u_n, scale only u_t (`laws::compose`).
     Priority,
-}
-
-/// u_n + u_o + s·u_t with the largest s ∈ [0, 1] that keeps the norm ≤ `max_speed`; if
-/// u_n + u_o alone is too fast, it is scaled to the limit. Never NaN for finite input.
-pub fn priority(fixed: Vec3, tangential: Vec3, max_speed: f64) -> Vec3 {
-    let a2 = fixed.norm_squared();
-    let v2 = max_speed * max_speed;
-    if a2 >= v2 {
-        return fixed * (max_speed / a2.sqrt());
-    }
-    let b2 = tangential.norm_squared();
-    if (fixed + tangential).norm_squared() <= v2 || b2 == 0.0 {
-        return fixed + tangential;
-    }
-    // |a + s b|² = v²  ⇒  b² s² + 2 (a·b) s + (a² − v²) = 0, the positive root
-    let ab = fixed.dot(&tangential);
-    let disc = (ab * ab - b2 * (a2 - v2)).max(0.0);
-    let s = ((-ab + disc.sqrt()) / b2).clamp(0.0, 1.0);
-    fixed + s * tangential
 }
 
 /// The whole sum scaled to `max_speed` if faster.
@@ -51,11 +34,16 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    fn priority(fixed: Vec3, tangential: Vec3, max_speed: f64) -> Vec3 {
+        laws::compose(tangential, fixed, Vec3::zeros(), max_speed)
+    }
+
     #[test]
     fn below_the_limit_nothing_changes() {
         let a = Vec3::new(1.0, 0.0, 0.0);
         let b = Vec3::new(0.0, 2.0, 0.0);
         assert_eq!(priority(a, b, 8.0), a + b);
+        assert_eq!(uniform(a + b, 8.0), a + b);
     }
 
     #[test]
@@ -68,6 +56,8 @@ mod tests {
         // the fixed part alone over the limit is scaled
         let u = priority(Vec3::new(10.0, 0.0, 0.0), b, 5.0);
         assert!((u - Vec3::new(5.0, 0.0, 0.0)).norm() < 1e-12);
+        // uniform scaling shrinks the feed-forward too
+        assert!(uniform(a + b, 5.0).x < 1.0);
     }
 
     proptest! {
