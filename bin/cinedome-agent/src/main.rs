@@ -4,14 +4,18 @@
 //! cinedome-agent --id 3 [--config configs/agent.toml] [--swarm NAME]
 //!                [-l/--listen ENDPOINT]… [-e/--connect ENDPOINT]… [--law LAW]
 //!                [--vehicle kinematic] [--start X,Y,Z] [--auto-start]
+//!                [--mavlink CONNECTION [--vehicle-config FILE] [--offset X,Y,Z]
+//!                 [--takeoff-altitude M]]
 //! ```
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use cinedome_agent::config::AgentConfig;
+use cinedome_agent::vehicle_mav::MavlinkVehicle;
 use cinedome_agent::{AgentLaw, KinematicVehicle, Vehicle, driver};
 use cinedome_coverage::geometry::Vec3;
+use cinedome_mav::{VehicleConfig, WorldConfig};
 use clap::{Parser, ValueEnum};
 use tokio_util::sync::CancellationToken;
 
@@ -19,6 +23,8 @@ use tokio_util::sync::CancellationToken;
 enum VehicleKind {
     /// An in-process single integrator (no autopilot needed).
     Kinematic,
+    /// A PX4 or ArduPilot autopilot over MAVLink (`--mavlink`).
+    Mavlink,
 }
 
 /// One cinedome agent: covers its geodesic Voronoi cell of the dome around the subject.
@@ -52,9 +58,52 @@ struct Cli {
     /// Start position of the kinematic vehicle, world ENU metres: X,Y,Z.
     #[arg(long, value_parser = parse_vec3)]
     start: Option<Vec3>,
-    /// Start coverage without waiting for the operator's `swarm start`.
+    /// Start coverage without waiting for the operator's `swarm start` (SITL, demos:
+    /// with a MAVLink vehicle this arms and takes off by itself).
     #[arg(long)]
     auto_start: bool,
+    /// Fly a MAVLink autopilot (implies `--vehicle mavlink`): `udpin:0.0.0.0:14540` (PX4
+    /// SITL instance 0), `udpin:127.0.0.1:P` (`cinedome-sim vehicles`), `tcpout:HOST:5760`
+    /// (ArduPilot SITL), `serial:/dev/ttyACM0:921600`.
+    #[arg(long, value_name = "CONNECTION")]
+    mavlink: Option<String>,
+    /// Vehicle link settings: a TOML like configs/vehicle.toml (limits, watchdog, world
+    /// frame); `--mavlink` replaces its connection.
+    #[arg(long, value_name = "FILE")]
+    vehicle_config: Option<PathBuf>,
+    /// This vehicle's local origin in the shared world frame, ENU metres (SITL fleets:
+    /// its spawn point); replaces the vehicle config's world frame.
+    #[arg(long, value_parser = parse_vec3)]
+    offset: Option<Vec3>,
+    /// Take-off altitude above home for `swarm start`, metres.
+    #[arg(long, default_value_t = 3.0)]
+    takeoff_altitude: f64,
+}
+
+/// The MAVLink link settings from the command line, validated before anything connects.
+fn vehicle_config(cli: &Cli) -> Result<VehicleConfig> {
+    let mut cfg = match &cli.vehicle_config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            VehicleConfig::from_toml(&text).with_context(|| format!("{}", path.display()))?
+        }
+        None => VehicleConfig::default(),
+    };
+    if let Some(c) = &cli.mavlink {
+        cfg.connection.clone_from(c);
+    }
+    if let Some(o) = cli.offset {
+        cfg.world = WorldConfig::OffsetEnu([o.x, o.y, o.z]);
+    }
+    cfg.validate().context("--mavlink / --vehicle-config")?;
+    if !(cli.takeoff_altitude.is_finite() && cli.takeoff_altitude > 0.0) {
+        bail!(
+            "--takeoff-altitude must be a positive number of metres, got {}",
+            cli.takeoff_altitude
+        );
+    }
+    Ok(cfg)
 }
 
 fn parse_vec3(s: &str) -> Result<Vec3, String> {
@@ -100,19 +149,28 @@ async fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     let cfg = load(&cli)?;
+    let kind = if cli.mavlink.is_some() { VehicleKind::Mavlink } else { cli.vehicle };
+    let link = match kind {
+        VehicleKind::Mavlink => Some(vehicle_config(&cli)?),
+        VehicleKind::Kinematic => None,
+    };
     let start = cli.start.unwrap_or_else(|| {
         // Spread default start points a little so that agents never coincide.
         let a = f64::from(cli.id) * 2.399;
         Vec3::new(2.0 * a.cos(), 2.0 * a.sin(), cfg.dome.radius * 0.8)
     });
-    let vehicle: Box<dyn Vehicle> = match cli.vehicle {
-        VehicleKind::Kinematic => {
+    let stop = CancellationToken::new();
+    let vehicle: Box<dyn Vehicle> = match link {
+        Some(link) => {
+            tracing::info!(connection = %link.connection, "connecting to the autopilot");
+            Box::new(MavlinkVehicle::connect(link, cli.takeoff_altitude, stop.child_token()).await?)
+        }
+        None => {
             let mut v = KinematicVehicle::new(start);
             v.max_speed = cfg.limits.max_speed;
             Box::new(v)
         }
     };
-    let stop = CancellationToken::new();
     let on_signal = stop.clone();
     tokio::spawn(async move {
         match tokio::signal::ctrl_c().await {
