@@ -7,7 +7,7 @@
 //! three runs; see crates/demo/README.md): every agent active, airborne and within 1.5 m
 //! of the dome at the end (measured ≤ 0.25 m); late mean E_CVT per UAV < 2.0 m (measured
 //! 0.96–1.15 m); late mean E_S per UAV < 0.6 m (measured 0.16–0.18 m); min separation
-//! > 1.0 m (measured 1.9–2.7 m, lowest while the returned agent climbs back into the
+//! above 1.0 m (measured 1.9–2.7 m, lowest while the returned agent climbs back into the
 //! swarm); the dropped agent vanishes from every neighbour list within 3 s (measured
 //! 1.0–1.2 s) and is back on the dome, airborne and listed by a neighbour, after its
 //! restart (measured 3.1–3.4 s after its start).
