@@ -348,16 +348,27 @@ async fn six_agents_converge_to_the_centralized_configuration() {
         .collect();
     let (x_central, m_central) = centralized(&start, Law::TvdD0, KAPPA_CONVERGE, 60.0);
     assert!(m_central.e_cvt < 0.03, "centralized loop did not converge: {m_central:?}");
+    // Converged: near-zero E_CVT *and* at the centralized configuration. Near a CVT the
+    // swarm can still be drifting along its slow modes (E_CVT already small, positions
+    // still moving), so wait for both, within the time bound.
     let converged = watch
         .wait_for(50.0, |o| {
             let s: Vec<_> = (0..n).filter_map(|i| o.latest.get(&i)).collect();
+            let positions: Vec<Vec3> = s.iter().map(|s| s.position).collect();
             s.len() == n as usize
                 && s.iter().all(|s| s.density_version == 1)
                 && s.iter().map(|s| (s.projection - s.centroid).norm()).sum::<f64>() < 0.1
+                && best_matching(&positions, &x_central) < POSITION_TOLERANCE
         })
         .await;
     let states = watch.latest(&ids(n));
-    assert!(converged, "distributed E_CVT {}", watch.e_cvt(&ids(n)));
+    let positions: Vec<Vec3> = states.iter().map(|s| s.position).collect();
+    assert!(
+        converged,
+        "distributed E_CVT {}, {} m from the centralized configuration",
+        watch.e_cvt(&ids(n)),
+        best_matching(&positions, &x_central)
+    );
     // Evaluate the distributed configuration with the centralized math.
     let x_distributed: Vec<Vec3> = states.iter().map(|s| s.position).collect();
     let mut eval = SwarmEvaluator::new(QuadratureConfig::default());
