@@ -285,7 +285,7 @@ impl FrozenDensity for FrozenField {
         let mut rate = 0.0;
         for h in &self.hotspots {
             let sin = u.cross(&h.center).norm();
-            let theta = sin.atan2(u.dot(&h.center));
+            let theta = crate::trig::angle_of(sin, u.dot(&h.center));
             let e = (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
             value += e;
             // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)

@@ -39,6 +39,7 @@ use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
 use crate::quadrature::{
     Integrand, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
+    smoothness_ratio,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -125,18 +126,6 @@ struct AreaIntegrand<'a, F> {
     /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
     /// below 1e-11) always uses the pair and its error estimate.
     trust_tol: Option<f64>,
-}
-
-/// Extent of a region over the smallest local length scale of the integrand there: the
-/// kernels vary on ~1 rad; a Gaussian of width w at angular distance D from its centre
-/// has relative slope 2D/w² and curvature 2/w², hence the scale w²/(2D + w).
-fn smoothness_ratio(features: &[DensityFeature], points: &[Vec3], size: f64) -> f64 {
-    let mid = points.iter().sum::<Vec3>().normalize();
-    let scale = features.iter().fold(1.0_f64, |acc, f| {
-        let distance = (crate::geometry::angle_between(&mid, &f.center) - size).max(0.0);
-        acc.min(f.width * f.width / (2.0 * distance + f.width))
-    });
-    size / scale
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
@@ -338,8 +327,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
         offset: Vec3::zeros(),
         features: &features,
         with_rate: what >= Derivatives::Time,
-        // a tenth of the tolerance: the remainder model is an estimate, not a bound
-        trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.1 * cfg.rel_tol),
+        // half the tolerance: the error model is a measured envelope, not a bound
+        trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.

@@ -35,5 +35,6 @@ pub mod metrics;
 pub mod quadrature;
 pub mod report;
 pub mod swarm;
+pub mod trig;
 
 pub use error::CoverageError;

@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::density::DensityFeature;
 use crate::error::{CoverageError, check_positive};
 use crate::geometry::Vec3;
 
@@ -176,27 +177,65 @@ pub(crate) trait Integrand<const K: usize> {
     }
 }
 
-/// A single rule trusted a priori on a region much smaller than the integrand's local
-/// length scale ℓ: with ρ = size/ℓ, the Taylor remainder of the degree-d rule is about
-/// ρ^(d+1)/(d+1)!, so the degree-5 rule is trusted when ρ⁶/6! ≤ tol and the degree-8 rule
-/// when ρ⁹/9! ≤ tol (see [`TrustedRule::for_ratio`]).
+/// A single rule trusted a priori, without an error estimate, on a region that is small
+/// against the integrand's local length scales (see [`smoothness_ratio`]). With that ratio
+/// ρ, the relative error of the degree-d rule is modelled as C_d ρ^(d+1); the constants
+/// are upper envelopes (×4) of the errors measured on Gaussian hot spots of every width,
+/// distance and region size (`tests::trusted_rules_stay_within_their_error_model`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum TrustedRule {
     Low,
     High,
 }
 
+/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 1.3e-6).
+const TRUST_C_LOW: f64 = 5e-6;
+/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 3e-11).
+const TRUST_C_HIGH: f64 = 1.2e-10;
+/// The geometry's own rate (1/rad): the radial projection, the area element and the
+/// kernels vary on ~0.2 rad (fitted with the density constant: 6/rad).
+const GEOMETRY_RATE: f64 = 6.0;
+
 impl TrustedRule {
-    /// The cheapest rule whose remainder model is within `tol` at ratio `rho`.
+    /// The cheapest rule whose error model is within `tol` at ratio `rho`.
     pub(crate) fn for_ratio(rho: f64, tol: f64) -> Option<Self> {
-        if rho.powi(6) / 720.0 <= tol {
+        if TRUST_C_LOW * rho.powi(6) <= tol {
             Some(TrustedRule::Low)
-        } else if rho.powi(9) / 362_880.0 <= tol {
+        } else if TRUST_C_HIGH * rho.powi(9) <= tol {
             Some(TrustedRule::High)
         } else {
             None
         }
     }
+
+    /// The modelled relative error of this rule at ratio `rho`.
+    #[cfg(test)]
+    fn model(self, rho: f64) -> f64 {
+        match self {
+            TrustedRule::Low => TRUST_C_LOW * rho.powi(6),
+            TrustedRule::High => TRUST_C_HIGH * rho.powi(9),
+        }
+    }
+}
+
+/// Beyond this angular distance from a feature (radians) the model is not used.
+const NEAR_ANTIPODE: f64 = 2.5;
+
+/// Extent of a region times the fastest rate of change of ln(integrand) there: the
+/// geometry's [`GEOMETRY_RATE`], plus, for each Gaussian feature exp(−D²/w²) at angular
+/// distance D, its log-slope 2D/w² (taken half a region beyond the midpoint) and its
+/// curvature rate 2/w.
+pub(crate) fn smoothness_ratio(features: &[DensityFeature], points: &[Vec3], size: f64) -> f64 {
+    let mid = points.iter().sum::<Vec3>().normalize();
+    let rate = features.iter().fold(0.0_f64, |acc, f| {
+        let distance = crate::geometry::angle_between(&mid, &f.center) + 0.5 * size;
+        if distance > NEAR_ANTIPODE {
+            return f64::INFINITY; // D is not smooth at the antipode: no a-priori model
+        }
+        let inv_w = 1.0 / f.width;
+        acc.max(2.0 * inv_w * (distance * inv_w + 1.0))
+    });
+    size * (GEOMETRY_RATE + rate)
 }
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
@@ -218,7 +257,9 @@ fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
 }
 
 fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f: &F) -> [f64; K] {
-    let det = tri[0].dot(&tri[1].cross(&tri[2]));
+    // a·(b×c) = a·((b−a)×(c−a)): the differences keep full relative accuracy on tiny
+    // triangles, where b×c of nearly parallel unit vectors would cancel.
+    let det = tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])));
     let mut acc = [0.0; K];
     for (l, w) in rule {
         let x = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
@@ -366,6 +407,9 @@ pub(crate) fn integrate_triangle<const K: usize, F: Integrand<K>>(
 
 /// ∫ f dα along the minor great-circle arc from `a` to `b` (unit vectors), adaptively
 /// to an absolute error `tol`; α is arc length on the unit sphere.
+///
+/// The arc is the radial projection of the chord x(s) = a + s(b − a), s ∈ [0, 1], with
+/// dα = ‖a × b‖/‖x‖² ds: no trigonometry per node (arcs are at most 120°).
 pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
     a: &Vec3,
     b: &Vec3,
@@ -373,17 +417,28 @@ pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
     tol: f64,
     max_depth: u32,
 ) -> [f64; K] {
-    let angle = a.cross(b).norm().atan2(a.dot(b));
-    if angle <= 0.0 {
+    let chord = Chord { a: *a, step: b - a, rate: a.cross(b).norm() };
+    if chord.rate <= 0.0 && a.dot(b) > 0.0 {
         return [0.0; K];
     }
-    let side = (b - a * a.dot(b)).normalize();
-    arc_segment(a, &side, 0.0, angle, f, tol, max_depth)
+    arc_segment(&chord, 0.0, 1.0, f, tol, max_depth)
+}
+
+/// The chord a + s·step of an arc and ‖a × b‖.
+struct Chord {
+    a: Vec3,
+    step: Vec3,
+    rate: f64,
+}
+
+impl Chord {
+    fn unit(&self, s: f64) -> Vec3 {
+        (self.a + self.step * s).normalize()
+    }
 }
 
 fn arc_segment<const K: usize, F: Integrand<K>>(
-    a: &Vec3,
-    side: &Vec3,
+    chord: &Chord,
     from: f64,
     to: f64,
     f: &F,
@@ -392,24 +447,27 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
 ) -> [f64; K] {
     let half = 0.5 * (to - from);
     let mid = 0.5 * (to + from);
-    let ends = [a * from.cos() + side * from.sin(), a * to.cos() + side * to.sin()];
-    if depth > 0 && f.must_split(&ends, to - from) {
-        let mut left = arc_segment(a, side, from, mid, f, tol / 2.0, depth - 1);
-        axpy(&mut left, 1.0, &arc_segment(a, side, mid, to, f, tol / 2.0, depth - 1));
+    let ends = [chord.unit(from), chord.unit(to)];
+    let angle = crate::geometry::angle_between(&ends[0], &ends[1]);
+    if depth > 0 && f.must_split(&ends, angle) {
+        let mut left = arc_segment(chord, from, mid, f, tol / 2.0, depth - 1);
+        axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
         return left;
     }
     let mut kronrod = [0.0; K];
     let mut gauss = [0.0; K];
-    let rule: &[(f64, f64, f64)] = if to - from < SHORT_ARC { &GK7 } else { &GK15 };
+    let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
     for &(x, wk, wg) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
-            let t = mid + half * s;
-            let u = a * t.cos() + side * t.sin();
+            let p = chord.a + chord.step * (mid + half * s);
+            let n2 = p.norm_squared();
+            let u = p / n2.sqrt();
             let v = f.eval(&u);
-            axpy(&mut kronrod, wk * half, &v);
+            let jac = half * chord.rate / n2;
+            axpy(&mut kronrod, wk * jac, &v);
             if wg != 0.0 {
-                axpy(&mut gauss, wg * half, &v);
+                axpy(&mut gauss, wg * jac, &v);
             }
         }
     }
@@ -421,15 +479,15 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
     if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {
         return kronrod;
     }
-    let mut left = arc_segment(a, side, from, mid, f, tol / 2.0, depth - 1);
-    axpy(&mut left, 1.0, &arc_segment(a, side, mid, to, f, tol / 2.0, depth - 1));
+    let mut left = arc_segment(chord, from, mid, f, tol / 2.0, depth - 1);
+    axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
     left
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::PI;
+    use std::f64::consts::{PI, TAU};
 
     /// ∫_T λ₁^i λ₂^j over the reference triangle = i! j! / (i + j + 2)!.
     fn exact_monomial(i: u32, j: u32) -> f64 {
@@ -541,5 +599,110 @@ mod tests {
         assert!(QuadratureConfig::default().validate().is_ok());
         let bad = QuadratureConfig { rel_tol: 0.0, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("rel-tol"));
+    }
+    /// φ = exp(−D²/w²) times (1, (u − s)/size): the integrand of the mass and of the
+    /// centroid offset, relative to the cell's size, as `error_norm` measures them.
+    struct GaussianMoments {
+        center: Vec3,
+        inv_w2: f64,
+        site: Vec3,
+        inv_size: f64,
+    }
+
+    impl Integrand<4> for GaussianMoments {
+        fn eval(&self, u: &Vec3) -> [f64; 4] {
+            let d = crate::geometry::angle_between(u, &self.center);
+            let e = (-(d * d) * self.inv_w2).exp();
+            let x = (u - self.site) * self.inv_size;
+            [e, e * x.x, e * x.y, e * x.z]
+        }
+        fn error_norm(&self, err: &[f64; 4]) -> f64 {
+            err.iter().fold(0.0, |m, x| m.max(x.abs()))
+        }
+    }
+
+    fn uniformly_refined<F: Integrand<4>>(tri: [Vec3; 3], f: &F, depth: u32) -> [f64; 4] {
+        if depth == 0 {
+            return apply_rule(&Rules::get().high, &tri, f);
+        }
+        let [a, b, c] = tri;
+        let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+        let mut acc = [0.0; 4];
+        for child in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+            axpy(&mut acc, 1.0, &uniformly_refined(child, f, depth - 1));
+        }
+        acc
+    }
+
+    /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
+    /// errors: Gaussian hot spots of widths 0.01–1 rad, from their peak to 60 widths away,
+    /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
+    /// by `must_split` before any rule is trusted).
+    #[test]
+    fn trusted_rules_stay_within_their_error_model() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let rules = Rules::get();
+        let mut worst = [0.0f64; 2];
+        for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
+            for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
+                for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
+                    for _ in 0..12 {
+                        let h = size_in_widths * width * (0.5 + 0.5 * rnd());
+                        let site = Vec3::new(rnd() - 0.5, rnd() - 0.5, 1.0).normalize();
+                        let e1 = site.cross(&Vec3::x()).normalize();
+                        let e2 = site.cross(&e1);
+                        let a1 = TAU * rnd();
+                        let a2 = a1 + 0.3 + 2.0 * rnd();
+                        let corner = |a: f64, r: f64| site + (e1 * a.cos() + e2 * a.sin()) * r;
+                        let tri = [
+                            site,
+                            corner(a1, h * (0.3 + 0.7 * rnd())).normalize(),
+                            corner(a2, h * (0.3 + 0.7 * rnd())).normalize(),
+                        ];
+                        let size = extent(&tri);
+                        let d = (distance_in_widths * width).min(2.4);
+                        let dir = TAU * rnd();
+                        let center = site * d.cos() + (e1 * dir.cos() + e2 * dir.sin()) * d.sin();
+                        let feature = DensityFeature { center, width };
+                        let f = GaussianMoments {
+                            center,
+                            inv_w2: 1.0 / (width * width),
+                            site,
+                            inv_size: 1.0 / size,
+                        };
+                        let exact = uniformly_refined(tri, &f, 3);
+                        if exact[0] < 1e-250 {
+                            continue; // underflow (production scales φ first)
+                        }
+                        let rho = smoothness_ratio(&[feature], &tri, size);
+                        for (k, (rule, trusted)) in
+                            [(&rules.low, TrustedRule::Low), (&rules.high, TrustedRule::High)]
+                                .into_iter()
+                                .enumerate()
+                        {
+                            let v = apply_rule(rule, &tri, &f);
+                            let err = (0..4).map(|c| (v[c] - exact[c]).abs()).fold(0.0, f64::max)
+                                / exact[0];
+                            // 1e-11: rounding of the (u − s)/size moments on tiny triangles
+                            let allowed = trusted.model(rho) + 1e-11;
+                            worst[k] = worst[k].max(err / allowed);
+                            assert!(
+                                err <= allowed,
+                                "{trusted:?}: w={width} D={d} size={size:.2e} ρ={rho:.3}: \
+                                 error {err:.2e} > model {allowed:.2e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // the model must also be tight enough to be useful: within 100× of the worst case
+        assert!(worst.iter().all(|w| *w > 0.01), "model far too loose: {worst:?}");
     }
 }

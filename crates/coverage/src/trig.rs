@@ -1,0 +1,89 @@
+//! The angle of a (sin, cos) pair, for the quadrature's inner loop.
+//!
+//! Every quadrature point needs its geodesic distance to each hot spot,
+//! atan2(‖u×c‖, u·c). glibc's `atan2` was a fifth of a whole swarm step (perf, N =
+//! 10,000), four times the cost of the `exp` next to it. This is Cephes' `atan`
+//! (S. Moshier): reduction to |x| ≤ 0.66 and a (4, 5) rational approximation, within
+//! 2 ulp of `f64::atan2` on the half-plane sin ≥ 0 (tested below).
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+const P: [f64; 5] = [
+    -8.750_608_600_031_904e-1,
+    -1.615_753_718_733_365e1,
+    -7.500_855_792_314_705e1,
+    -1.228_866_684_490_136e2,
+    -6.485_021_904_942_025e1,
+];
+const Q: [f64; 5] = [
+    2.485_846_490_142_306e1,
+    1.650_270_098_316_988_5e2,
+    4.328_810_604_912_903e2,
+    4.853_903_996_359_137e2,
+    1.945_506_571_482_614e2,
+];
+/// π/2 − fl(π/2), restored after the reduction.
+const MOREBITS: f64 = 6.123_233_995_736_766e-17;
+
+/// atan(x) for 0 ≤ x ≤ 1.
+#[inline]
+fn atan_unit(x: f64) -> f64 {
+    let (base, extra, x) =
+        if x <= 0.66 { (0.0, 0.0, x) } else { (FRAC_PI_4, 0.5 * MOREBITS, (x - 1.0) / (x + 1.0)) };
+    let z = x * x;
+    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
+    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
+    base + (x * (z * p / q) + x + extra)
+}
+
+/// The angle θ ∈ [0, π] with sin θ ∝ `sin` ≥ 0 and cos θ ∝ `cos` (atan2(sin, cos)).
+#[inline]
+pub fn angle_of(sin: f64, cos: f64) -> f64 {
+    if !(sin >= 0.0 && sin.is_finite() && cos.is_finite()) {
+        return sin.atan2(cos); // NaN, infinities and the lower half-plane: the slow path
+    }
+    if sin == 0.0 && cos == 0.0 {
+        return if cos.is_sign_negative() { PI } else { 0.0 };
+    }
+    let a = cos.abs();
+    if sin <= a {
+        let t = atan_unit(sin / a);
+        if cos > 0.0 { t } else { PI - t }
+    } else {
+        let t = atan_unit(a / sin);
+        if cos >= 0.0 { FRAC_PI_2 - t } else { FRAC_PI_2 + t }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ulps(a: f64, b: f64) -> f64 {
+        (a - b).abs() / (b.abs().max(f64::MIN_POSITIVE) * f64::EPSILON)
+    }
+
+    #[test]
+    fn agrees_with_the_library_atan2() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for _ in 0..200_000 {
+            let theta = if rnd() < 0.5 { std::f64::consts::PI * rnd() } else { 1e-9 * rnd() };
+            let scale = 10f64.powf(8.0 * rnd() - 4.0);
+            let (s, c) = theta.sin_cos();
+            let (s, c) = (s * scale, c * scale);
+            worst = worst.max(ulps(angle_of(s, c), s.atan2(c)));
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+        for (s, c) in [(0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (1.0, 1.0), (1.0, -1.0), (0.0, 0.0)] {
+            assert!(ulps(angle_of(s, c), f64::atan2(s, c)) <= 1.0, "({s}, {c})");
+        }
+        assert!(angle_of(f64::NAN, 1.0).is_nan());
+    }
+}
