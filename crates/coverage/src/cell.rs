@@ -63,6 +63,30 @@ pub struct GeodesicCell {
     boundaries: Vec<Boundary>,
     normals: Vec<Vec3>,
     neighbours: Vec<CellNeighbour>,
+    /// Buffers the next clip writes into (no allocation per cut).
+    spare: ClipSpare,
+}
+
+/// Scratch buffers of [`GeodesicCell::clip`]; not part of the cell's value.
+#[derive(Default)]
+struct ClipSpare(Vec<Vec3>, Vec<Boundary>, Vec<Vec3>);
+
+impl Clone for ClipSpare {
+    fn clone(&self) -> Self {
+        ClipSpare::default()
+    }
+}
+
+impl PartialEq for ClipSpare {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for ClipSpare {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ClipSpare")
+    }
 }
 
 /// Longest arc kept (radians): longer new arcs get intermediate vertices.
@@ -107,8 +131,14 @@ impl GeodesicCell {
         candidates
             .sort_by(|a, b| (a.1 - site).norm_squared().total_cmp(&(b.1 - site).norm_squared()));
         let mut cell = Self::hemisphere(agent, site);
+        let mut reach2 = f64::INFINITY;
         for &(id, unit) in candidates.iter() {
-            cell.clip(id, unit)?;
+            if (unit - site).norm_squared() > reach2 {
+                break; // sorted: no farther candidate can cut the cell
+            }
+            if cell.clip(id, unit)? {
+                reach2 = cell.cutting_chord().powi(2);
+            }
         }
         Ok(cell)
     }
@@ -123,11 +153,19 @@ impl GeodesicCell {
             boundaries: vec![Boundary::Equator; 4],
             normals: vec![Vec3::z(); 4],
             neighbours: Vec::new(),
+            spare: ClipSpare::default(),
         }
     }
 
-    /// Clip by the bisector half-space of neighbour `id` at unit direction `unit`.
-    pub(crate) fn clip(&mut self, id: u32, unit: Vec3) -> Result<(), CoverageError> {
+    /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
+    pub(crate) fn cutting_chord(&self) -> f64 {
+        let r = self.security_angle();
+        if r >= std::f64::consts::FRAC_PI_2 { 2.0 } else { 2.0 * r.sin() * (1.0 + 1e-9) }
+    }
+
+    /// Clip by the bisector half-space of neighbour `id` at unit direction `unit`;
+    /// whether it cut the cell.
+    pub(crate) fn clip(&mut self, id: u32, unit: Vec3) -> Result<bool, CoverageError> {
         let diff = self.site - unit;
         let chord = diff.norm();
         if chord < COINCIDENT_EPS {
@@ -136,13 +174,15 @@ impl GeodesicCell {
         let n = diff / chord;
         // Most candidates do not cut the cell: decide that without allocating.
         if self.vertices.iter().all(|v| n.dot(v) >= -PLANE_EPS) {
-            return Ok(());
+            return Ok(false);
         }
         let label = Boundary::Neighbour(id);
         let count = self.vertices.len();
-        let mut verts = Vec::with_capacity(count + 4);
-        let mut bounds = Vec::with_capacity(count + 4);
-        let mut norms = Vec::with_capacity(count + 4);
+        // the clipped polygon goes into the spare buffers, which are then swapped in
+        let ClipSpare(mut verts, mut bounds, mut norms) = std::mem::take(&mut self.spare);
+        verts.clear();
+        bounds.clear();
+        norms.clear();
         let mut exit_at = None;
         let mut d_next = n.dot(&self.vertices[0]);
         for k in 0..count {
@@ -192,11 +232,13 @@ impl GeodesicCell {
         // Split a long new arc (e.g. a lune's 180° bisector arc) into minor arcs.
         let start = verts[exit];
         let end = verts[(exit + 1) % verts.len()];
-        let mut sweep = n.dot(&start.cross(&end)).atan2(start.dot(&end));
-        if sweep < 0.0 {
-            sweep += std::f64::consts::TAU;
-        }
-        if sweep > MAX_ARC {
+        let (sin_sweep, cos_sweep) = (n.dot(&start.cross(&end)), start.dot(&end));
+        // sweep > 120° ⟺ sin < 0 (past 180°) or cos < −1/2; atan2 only then
+        if sin_sweep < 0.0 || cos_sweep < MAX_ARC.cos() {
+            let mut sweep = sin_sweep.atan2(cos_sweep);
+            if sweep < 0.0 {
+                sweep += std::f64::consts::TAU;
+            }
             let pieces = (sweep / MAX_ARC).ceil() as usize;
             let side = n.cross(&start);
             for p in (1..pieces).rev() {
@@ -207,9 +249,10 @@ impl GeodesicCell {
                 norms.insert(exit + 1, n);
             }
         }
-        self.vertices = verts;
-        self.boundaries = bounds;
-        self.normals = norms;
+        let old_vertices = std::mem::replace(&mut self.vertices, verts);
+        let old_boundaries = std::mem::replace(&mut self.boundaries, bounds);
+        let old_normals = std::mem::replace(&mut self.normals, norms);
+        self.spare = ClipSpare(old_vertices, old_boundaries, old_normals);
         self.merge_close_vertices();
         if self.vertices.len() < 3 {
             return Err(CoverageError::Invalid(format!(
@@ -222,7 +265,7 @@ impl GeodesicCell {
         if self.boundaries.contains(&label) {
             self.neighbours.push(CellNeighbour { id, unit, chord });
         }
-        Ok(())
+        Ok(true)
     }
 
     /// Drop zero-length arcs (vertex k merged into k+1 keeps k+1's outgoing arc).
@@ -301,7 +344,9 @@ impl GeodesicCell {
     /// Largest angle from the site to a vertex: R_i. Agents farther than 2·R_i from the
     /// site cannot cut the cell.
     pub fn security_angle(&self) -> f64 {
-        self.vertices.iter().map(|v| angle_between(&self.site, v)).fold(0.0, f64::max)
+        let chord2 =
+            self.vertices.iter().map(|v| (v - self.site).norm_squared()).fold(0.0, f64::max);
+        2.0 * (0.5 * chord2.sqrt()).min(1.0).asin()
     }
 
     /// Whether a unit direction lies in the cell (closed, with a 1e-12 tolerance).
@@ -321,7 +366,8 @@ impl GeodesicCell {
 /// Solid angle of the spherical triangle (a, b, c) of unit vectors, positive when
 /// counter-clockwise (Van Oosterom–Strackee).
 pub fn triangle_solid_angle(a: &Vec3, b: &Vec3, c: &Vec3) -> f64 {
-    let triple = a.dot(&b.cross(c));
+    // a·(b×c) = a·((b−a)×(c−a)): full relative accuracy on tiny triangles
+    let triple = a.dot(&(b - a).cross(&(c - a)));
     2.0 * triple.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a))
 }
 

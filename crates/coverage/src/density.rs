@@ -68,6 +68,14 @@ pub trait FrozenDensity: Sync {
     fn features_in(&self, _cell: &GeodesicCell, _ln_scale: f64) -> Vec<DensityFeature> {
         Vec::new()
     }
+
+    /// [`FrozenDensity::ln_scale_over`] and [`FrozenDensity::features_in`] together; an
+    /// implementation may bound both from one pass (the bound only needs to be an upper
+    /// bound of φ within a few e-folds, and the feature list may be more inclusive).
+    fn scale_and_features(&self, cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
+        let ln_scale = self.ln_scale_over(cell);
+        (ln_scale, self.features_in(cell, ln_scale))
+    }
 }
 
 /// A localized feature of a density: centre (unit vector) and angular width (radians).
@@ -231,6 +239,9 @@ impl DensityField {
     }
 }
 
+/// A hot spot matters to a cell's quadrature where it is within e^-40 of the cell's peak.
+const FEATURE_RANGE: f64 = 40.0;
+
 /// A hot spot frozen at one instant.
 #[derive(Debug, Clone, Copy)]
 struct FrozenHotspot {
@@ -313,13 +324,46 @@ impl FrozenDensity for FrozenField {
         })
     }
 
+    /// One pass: each hot spot's distance to the cell is bounded below by its distance
+    /// to the site minus the security angle R — exact enough when that bound is within
+    /// e^30 of φ at the site, else the exact distance to the polygon is computed.
+    fn scale_and_features(&self, cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
+        let reach = cell.security_angle();
+        let nearest: Vec<f64> = self
+            .hotspots
+            .iter()
+            .map(|h| {
+                let d_site = angle_between(cell.site(), &h.center);
+                let d_low = (d_site - reach).max(0.0);
+                if (d_site * d_site - d_low * d_low) * h.inv_sigma2 <= 30.0 {
+                    d_low
+                } else {
+                    cell.angular_distance_to(&h.center)
+                }
+            })
+            .collect();
+        let ln_peak = |h: &FrozenHotspot, d: f64| h.ln_amplitude - d * d * h.inv_sigma2;
+        let ln_scale = self
+            .hotspots
+            .iter()
+            .zip(&nearest)
+            .fold(self.ln_floor, |acc, (h, &d)| acc.max(ln_peak(h, d)));
+        let features = self
+            .hotspots
+            .iter()
+            .zip(&nearest)
+            .filter(|(h, d)| ln_peak(h, **d) > ln_scale - FEATURE_RANGE)
+            .map(|(h, _)| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
+            .collect();
+        (ln_scale, features)
+    }
+
     fn features_in(&self, cell: &GeodesicCell, ln_scale: f64) -> Vec<DensityFeature> {
-        // A hot spot matters where it is within e^-40 of the cell's peak.
         self.hotspots
             .iter()
             .filter(|h| {
                 let d = cell.angular_distance_to(&h.center);
-                h.ln_amplitude - d * d * h.inv_sigma2 > ln_scale - 40.0
+                h.ln_amplitude - d * d * h.inv_sigma2 > ln_scale - FEATURE_RANGE
             })
             .map(|h| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
             .collect()

@@ -171,10 +171,18 @@ pub(crate) struct Kernel {
 impl Kernel {
     /// From s = cos θ and sin θ ≥ 0 (both from the same unit vectors).
     #[inline]
+    #[cfg(test)]
     pub fn new(cos: f64, sin: f64) -> Self {
+        Self::with_terms(cos, sin, ASIN_SERIES.len())
+    }
+
+    /// [`Kernel::new`] where sin²θ ≤ x_max is known, with the series cut to
+    /// [`Kernel::terms_for`]`(x_max)` terms (a small cell needs 5 instead of 15).
+    #[inline]
+    pub fn with_terms(cos: f64, sin: f64, terms: usize) -> Self {
         let x = sin * sin;
         if cos > 0.0 && x < SERIES_MAX_SIN2 {
-            return Self::series(cos, sin, x);
+            return Self::series(cos, sin, x, terms);
         }
         let theta = crate::trig::angle_of(sin, cos);
         let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
@@ -191,10 +199,11 @@ impl Kernel {
     /// θ < 17.5°: k = asin(y)/y = Σ cₙ xⁿ with y = sin θ, x = y², and
     /// dk/ds = −2s dk/dx — no transcendental call, no cancellation (cells of N ≳ 30).
     #[inline]
-    fn series(cos: f64, sin: f64, x: f64) -> Self {
+    fn series(cos: f64, sin: f64, x: f64, terms: usize) -> Self {
         let mut k = 0.0;
         let mut dk_dx = 0.0;
-        for (n, c) in ASIN_SERIES.iter().enumerate().rev() {
+        let terms = terms.min(ASIN_SERIES.len());
+        for (n, c) in ASIN_SERIES[..terms].iter().enumerate().rev() {
             k = k * x + c;
             if n > 0 {
                 dk_dx = dk_dx * x + c * n as f64;
@@ -203,6 +212,24 @@ impl Kernel {
         let theta = sin * k;
         let dk = -2.0 * cos * dk_dx;
         Kernel { theta, k, h: cos * k, dk, dh: k + cos * dk }
+    }
+}
+
+impl Kernel {
+    /// Series terms enough for every point with sin²θ ≤ `x_max`: the first dropped term
+    /// of dk/dx, n cₙ xⁿ⁻¹ (the larger of it and k's cₙ xⁿ), is below 1e-17.
+    pub fn terms_for(x_max: f64) -> usize {
+        if x_max.is_nan() || x_max >= SERIES_MAX_SIN2 {
+            return ASIN_SERIES.len();
+        }
+        let mut power = 1.0;
+        for (n, c) in ASIN_SERIES.iter().enumerate().skip(1) {
+            if n as f64 * c * power < 1e-17 {
+                return n;
+            }
+            power *= x_max;
+        }
+        ASIN_SERIES.len()
     }
 }
 
@@ -327,7 +354,7 @@ mod tests {
     fn series_and_direct_kernels_agree_at_the_switch() {
         for &theta in &[1e-6, 0.01, 0.1, 0.2, 0.3, 0.302] {
             let (s, c) = f64::sin_cos(theta);
-            let series = Kernel::series(c, s, s * s);
+            let series = Kernel::series(c, s, s * s, ASIN_SERIES.len());
             let t2 = theta * theta;
             let dk_direct = if theta < 0.05 {
                 -(1.0 / 3.0 + t2 * (2.0 / 15.0 + t2 * (2.0 / 63.0 + t2 * 4.0 / 675.0)))
@@ -342,6 +369,23 @@ mod tests {
                 series.dk
             );
         }
+    }
+
+    #[test]
+    fn truncated_series_keep_full_accuracy_inside_their_bound() {
+        for &theta_max in &[1e-4, 0.003, 0.02, 0.1, 0.25, 0.3] {
+            let x_max = f64::sin(theta_max).powi(2);
+            let terms = Kernel::terms_for(x_max);
+            assert!(terms <= ASIN_SERIES.len());
+            for k in 0..=20 {
+                let theta = theta_max * k as f64 / 20.0;
+                let (s, c) = theta.sin_cos();
+                let (full, cut) = (Kernel::new(c, s), Kernel::with_terms(c, s, terms));
+                assert!((full.k - cut.k).abs() <= 2e-16 * full.k, "θ={theta}, {terms} terms");
+                assert!((full.dk - cut.dk).abs() <= 1e-15, "θ={theta}, {terms} terms");
+            }
+        }
+        assert!(Kernel::terms_for(1e-4) < 8, "small cells need few terms");
     }
 
     #[test]

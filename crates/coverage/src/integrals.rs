@@ -32,6 +32,8 @@
 //! spot (φ ~ 1e-300 or below) still has a well-defined centroid. Reported masses and
 //! costs are multiplied back by e^s (they may underflow to 0; the centroid does not).
 
+use std::f64::consts::FRAC_PI_2;
+
 use serde::Serialize;
 
 use crate::cell::{Boundary, GeodesicCell};
@@ -39,7 +41,7 @@ use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
 use crate::quadrature::{
     Integrand, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
-    smoothness_ratio,
+    smoothness_ratio, trusted_arc,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -126,6 +128,8 @@ struct AreaIntegrand<'a, F> {
     /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
     /// below 1e-11) always uses the pair and its error estimate.
     trust_tol: Option<f64>,
+    /// Terms of the kernel series for this cell ([`Kernel::terms_for`]).
+    series_terms: usize,
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
@@ -160,7 +164,7 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     fn eval(&self, u: &Vec3) -> [f64; AREA_K] {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
-        let kern = Kernel::new(s, v.norm());
+        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
         let (phi, rate) = if self.with_rate {
             let d = self.density.sample(u, self.ln_scale);
             (d.value, d.rate)
@@ -225,6 +229,9 @@ struct ArcIntegrand<'a, F> {
     density: &'a F,
     ln_scale: f64,
     features: &'a [DensityFeature],
+    /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
+    trust_tol: Option<f64>,
+    series_terms: usize,
 }
 
 impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
@@ -232,7 +239,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     fn eval(&self, u: &Vec3) -> [f64; ARC_K] {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
-        let kern = Kernel::new(s, v.norm());
+        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
         let phi = self.density.value(u, self.ln_scale);
         let pj = tangent_part(&self.neighbour, u);
         let (kphi, hphi) = (kern.k * phi, kern.h * phi);
@@ -266,6 +273,11 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         e.iter().fold(0.0, |m, x| m.max(x.abs()))
     }
 
+    fn trusted_arc(&self, ends: &[Vec3], size: f64) -> bool {
+        self.trust_tol
+            .is_some_and(|tol| trusted_arc(smoothness_ratio(self.features, ends, size), tol))
+    }
+
     fn must_split(&self, points: &[Vec3], size: f64) -> bool {
         near_unresolved(self.features, points, size)
     }
@@ -275,6 +287,10 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 fn fan_triangles(cell: &GeodesicCell) -> Vec<[Vec3; 3]> {
     let site = *cell.site();
     let verts = cell.vertices();
+    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
+        // every edge is at most 2R: nothing to split
+        return (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
+    }
     let mut out = Vec::with_capacity(verts.len());
     let mut todo: Vec<[Vec3; 3]> =
         (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
@@ -316,9 +332,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
 ) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let ln_scale = density.ln_scale_over(cell);
+    let (ln_scale, features) = density.scale_and_features(cell);
     let size = cell.security_angle().max(1e-12);
-    let features = density.features_in(cell, ln_scale);
     let mut f = AreaIntegrand {
         site,
         density,
@@ -329,6 +344,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         with_rate: what >= Derivatives::Time,
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
+        series_terms: Kernel::terms_for(size.min(FRAC_PI_2).sin().powi(2)),
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
@@ -369,8 +385,15 @@ pub fn integrate_frozen<F: FrozenDensity>(
         let arcs: Vec<_> = cell.arcs().collect();
         let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / arcs.len().max(1) as f64;
         for nb in cell.neighbours() {
-            let g =
-                ArcIntegrand { site, neighbour: nb.unit, density, ln_scale, features: &features };
+            let g = ArcIntegrand {
+                site,
+                neighbour: nb.unit,
+                density,
+                ln_scale,
+                features: &features,
+                trust_tol: f.trust_tol,
+                series_terms: f.series_terms,
+            };
             let mut sum = [0.0; ARC_K];
             for arc in arcs.iter().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
                 let v =

@@ -175,6 +175,11 @@ pub(crate) trait Integrand<const K: usize> {
     fn trusted_rule(&self, _points: &[Vec3], _size: f64) -> Option<TrustedRule> {
         None
     }
+    /// Whether Gauss–Legendre 5 can be trusted on this arc without an error estimate
+    /// (see [`trusted_arc`]).
+    fn trusted_arc(&self, _ends: &[Vec3], _size: f64) -> bool {
+        false
+    }
 }
 
 /// A single rule trusted a priori, without an error estimate, on a region that is small
@@ -217,6 +222,24 @@ impl TrustedRule {
         }
     }
 }
+
+/// Error model of Gauss–Legendre 5 (degree 9) on an arc: C ρ¹⁰ (the 1D remainder
+/// constant of an exponential is 3.9e-13; measured envelope with the geometry ~4e-13).
+const TRUST_C_ARC: f64 = 1.6e-12;
+
+/// Whether Gauss–Legendre 5 meets `tol` (relative) at smoothness ratio `rho`.
+pub(crate) fn trusted_arc(rho: f64, tol: f64) -> bool {
+    TRUST_C_ARC * rho.powi(10) <= tol
+}
+
+/// Gauss–Legendre 5 on [−1, 1]: (node, weight).
+const GL5: [(f64, f64); 5] = [
+    (-0.906_179_845_938_664, 0.236_926_885_056_189_1),
+    (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (0.0, 0.568_888_888_888_888_9),
+    (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (0.906_179_845_938_664, 0.236_926_885_056_189_1),
+];
 
 /// Beyond this angular distance from a feature (radians) the model is not used.
 const NEAR_ANTIPODE: f64 = 2.5;
@@ -435,6 +458,14 @@ impl Chord {
     fn unit(&self, s: f64) -> Vec3 {
         (self.a + self.step * s).normalize()
     }
+
+    /// The unit vector at s = mid + half·x and its arc-length element dα/dx.
+    #[inline]
+    fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
+        let p = self.a + self.step * (mid + half * x);
+        let n2 = p.norm_squared();
+        (p / n2.sqrt(), half * self.rate / n2)
+    }
 }
 
 fn arc_segment<const K: usize, F: Integrand<K>>(
@@ -454,17 +485,22 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
         return left;
     }
+    if f.trusted_arc(&ends, angle) {
+        let mut acc = [0.0; K];
+        for &(x, w) in &GL5 {
+            let (u, jac) = chord.node(mid, half, x);
+            axpy(&mut acc, w * jac, &f.eval(&u));
+        }
+        return acc;
+    }
     let mut kronrod = [0.0; K];
     let mut gauss = [0.0; K];
     let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
     for &(x, wk, wg) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
-            let p = chord.a + chord.step * (mid + half * s);
-            let n2 = p.norm_squared();
-            let u = p / n2.sqrt();
+            let (u, jac) = chord.node(mid, half, s);
             let v = f.eval(&u);
-            let jac = half * chord.rate / n2;
             axpy(&mut kronrod, wk * jac, &v);
             if wg != 0.0 {
                 axpy(&mut gauss, wg * jac, &v);
@@ -704,5 +740,68 @@ mod tests {
         }
         // the model must also be tight enough to be useful: within 100× of the worst case
         assert!(worst.iter().all(|w| *w > 0.01), "model far too loose: {worst:?}");
+    }
+    /// The arc model of [`trusted_arc`] is an upper envelope of Gauss–Legendre 5's
+    /// errors on Gaussian hot spots, as the triangle model is for its rules.
+    #[test]
+    fn trusted_arc_rule_stays_within_its_error_model() {
+        let mut seed = 0x51_7cc1_b727_220a_u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
+            for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
+                for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
+                    for _ in 0..12 {
+                        let h = size_in_widths * width * (0.5 + 0.5 * rnd());
+                        let a = Vec3::new(rnd() - 0.5, rnd() - 0.5, 1.0).normalize();
+                        let e1 = a.cross(&Vec3::x()).normalize();
+                        let e2 = a.cross(&e1);
+                        let dir = TAU * rnd();
+                        let b = a * h.cos() + (e1 * dir.cos() + e2 * dir.sin()) * h.sin();
+                        let d = (distance_in_widths * width).min(2.4);
+                        let off = TAU * rnd();
+                        let center = a * d.cos() + (e1 * off.cos() + e2 * off.sin()) * d.sin();
+                        let f = GaussianMoments {
+                            center,
+                            inv_w2: 1.0 / (width * width),
+                            site: a,
+                            inv_size: 1.0 / h,
+                        };
+                        let chord = Chord { a, step: b - a, rate: a.cross(&b).norm() };
+                        let mut exact = [0.0; 4];
+                        let pieces = 16;
+                        for k in 0..pieces {
+                            let (from, to) =
+                                (k as f64 / pieces as f64, (k + 1) as f64 / pieces as f64);
+                            axpy(&mut exact, 1.0, &arc_segment(&chord, from, to, &f, 0.0, 0));
+                        }
+                        if exact[0] < 1e-250 {
+                            continue;
+                        }
+                        let mut gl = [0.0; 4];
+                        for &(x, w) in &GL5 {
+                            let (u, jac) = chord.node(0.5, 0.5, x);
+                            axpy(&mut gl, w * jac, &f.eval(&u));
+                        }
+                        let err =
+                            (0..4).map(|c| (gl[c] - exact[c]).abs()).fold(0.0, f64::max) / exact[0];
+                        let feature = DensityFeature { center, width };
+                        let rho = smoothness_ratio(&[feature], &[a, b], h);
+                        let allowed = TRUST_C_ARC * rho.powi(10) + 1e-11;
+                        worst = worst.max(err / allowed);
+                        assert!(
+                            err <= allowed,
+                            "w={width} D={d} h={h:.2e} ρ={rho:.3}: error {err:.2e} > {allowed:.2e}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(worst > 0.01, "model far too loose: {worst}");
     }
 }

@@ -59,14 +59,15 @@ pub(crate) fn cell_from_grid(
         shell.clear();
         grid.shell(units, &site, inner, outer, &mut shell);
         shell.sort_by(|a, b| a.1.total_cmp(&b.1));
-        for &(j, _) in &shell {
-            if j as usize != i {
-                cell.clip(j, units[j as usize])?;
+        let mut needed = cell.cutting_chord();
+        for &(j, chord2) in &shell {
+            if chord2 > needed * needed {
+                break; // sorted: no farther candidate can cut the cell
+            }
+            if j as usize != i && cell.clip(j, units[j as usize])? {
+                needed = cell.cutting_chord();
             }
         }
-        let r = cell.security_angle();
-        let needed =
-            if r >= std::f64::consts::FRAC_PI_2 { 2.0 } else { 2.0 * r.sin() * (1.0 + 1e-9) };
         if outer >= needed || outer >= 2.0 {
             return Ok((cell, needed));
         }
