@@ -292,12 +292,12 @@ impl Density for DensityField {
 impl FrozenDensity for FrozenField {
     #[inline]
     fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample {
-        let mut value = (self.ln_floor - ln_scale).exp();
+        let mut value = crate::fastmath::exp(self.ln_floor - ln_scale);
         let mut rate = 0.0;
         for h in &self.hotspots {
             let sin = u.cross(&h.center).norm();
-            let theta = crate::trig::angle_of(sin, u.dot(&h.center));
-            let e = (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
+            let theta = crate::fastmath::angle_of(sin, u.dot(&h.center));
+            let e = crate::fastmath::exp(h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale);
             value += e;
             // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
             let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
@@ -309,10 +309,10 @@ impl FrozenDensity for FrozenField {
 
     #[inline]
     fn value(&self, u: &Vec3, ln_scale: f64) -> f64 {
-        let mut value = (self.ln_floor - ln_scale).exp();
+        let mut value = crate::fastmath::exp(self.ln_floor - ln_scale);
         for h in &self.hotspots {
             let theta = angle_between(u, &h.center);
-            value += (h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale).exp();
+            value += crate::fastmath::exp(h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale);
         }
         value
     }

@@ -126,7 +126,7 @@ impl Hemisphere {
 
 /// Angle between two non-zero vectors, in [0, π].
 pub fn angle_between(a: &Vec3, b: &Vec3) -> f64 {
-    crate::trig::angle_of(a.cross(b).norm(), a.dot(b))
+    crate::fastmath::angle_of(a.cross(b).norm(), a.dot(b))
 }
 
 /// Tangent projector P = I − u uᵀ at unit direction u (eq 7).
@@ -184,7 +184,7 @@ impl Kernel {
         if cos > 0.0 && x < SERIES_MAX_SIN2 {
             return Self::series(cos, sin, x, terms);
         }
-        let theta = crate::trig::angle_of(sin, cos);
+        let theta = crate::fastmath::angle_of(sin, cos);
         let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
         let h = cos * k;
         let dk = if theta < 5e-3 {

@@ -162,41 +162,43 @@ fn vec_at(s: &[f64], at: usize) -> Vec3 {
 impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     #[inline]
     fn eval(&self, u: &Vec3) -> [f64; AREA_K] {
+        let mut values = [0.0; AREA_K];
+        self.accumulate(u, 1.0, &mut values);
+        values
+    }
+
+    #[inline]
+    fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; AREA_K]) {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
         let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
         let (phi, rate) = if self.with_rate {
             let d = self.density.sample(u, self.ln_scale);
-            (d.value, d.rate)
+            (d.value * weight, d.rate * weight)
         } else {
-            (self.density.value(u, self.ln_scale), 0.0)
+            (self.density.value(u, self.ln_scale) * weight, 0.0)
         };
         let kphi = kern.k * phi;
         let krate = kern.k * rate;
         let dk = kern.dk * phi;
         let dh = kern.dh * phi;
         let o = sym_outer(&v);
-        [
-            phi,
-            kern.h * phi,
-            kphi * v.x,
-            kphi * v.y,
-            kphi * v.z,
-            kern.theta * kern.theta * phi,
-            krate * v.x,
-            krate * v.y,
-            krate * v.z,
-            kern.h * rate,
-            dk * o[0],
-            dk * o[1],
-            dk * o[2],
-            dk * o[3],
-            dk * o[4],
-            dk * o[5],
-            dh * v.x,
-            dh * v.y,
-            dh * v.z,
-        ]
+        acc[PLAIN] += phi;
+        acc[MASS] += kern.h * phi;
+        acc[T] += kphi * v.x;
+        acc[T + 1] += kphi * v.y;
+        acc[T + 2] += kphi * v.z;
+        acc[COST] += kern.theta * kern.theta * phi;
+        acc[T_RATE] += krate * v.x;
+        acc[T_RATE + 1] += krate * v.y;
+        acc[T_RATE + 2] += krate * v.z;
+        acc[MASS_RATE] += kern.h * rate;
+        for (a, x) in acc[K2..K2 + 6].iter_mut().zip(o) {
+            *a += dk * x;
+        }
+        acc[B] += dh * v.x;
+        acc[B + 1] += dh * v.y;
+        acc[B + 2] += dh * v.z;
     }
 
     /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the

@@ -27,6 +27,7 @@
 pub mod cell;
 pub mod density;
 pub mod error;
+pub mod fastmath;
 pub mod geometry;
 mod grid;
 pub mod integrals;
@@ -35,6 +36,5 @@ pub mod metrics;
 pub mod quadrature;
 pub mod report;
 pub mod swarm;
-pub mod trig;
 
 pub use error::CoverageError;

@@ -157,6 +157,11 @@ impl Rules {
 pub(crate) trait Integrand<const K: usize> {
     /// Values at unit direction `u` (to be multiplied by the area or length element).
     fn eval(&self, u: &Vec3) -> [f64; K];
+    /// `acc += weight · eval(u)`; an integrand may fold the weight in earlier.
+    #[inline]
+    fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; K]) {
+        axpy(acc, weight, &self.eval(u));
+    }
     /// The size of an error vector, in the units the tolerance is given in.
     fn error_norm(&self, err: &[f64; K]) -> f64;
     /// The magnitude of a value, in the same units (the `size` of [`estimated_error`]).
@@ -289,7 +294,7 @@ fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f
         let n2 = x.norm_squared();
         let n = n2.sqrt();
         let u = x / n;
-        axpy(&mut acc, w * 0.5 * det / (n2 * n), &f.eval(&u));
+        f.accumulate(&u, w * 0.5 * det / (n2 * n), &mut acc);
     }
     acc
 }
@@ -489,7 +494,7 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         let mut acc = [0.0; K];
         for &(x, w) in &GL5 {
             let (u, jac) = chord.node(mid, half, x);
-            axpy(&mut acc, w * jac, &f.eval(&u));
+            f.accumulate(&u, w * jac, &mut acc);
         }
         return acc;
     }

@@ -1,10 +1,11 @@
-//! The angle of a (sin, cos) pair, for the quadrature's inner loop.
+//! `atan2` and `exp` for the quadrature's inner loop.
 //!
 //! Every quadrature point needs its geodesic distance to each hot spot,
-//! atan2(‖u×c‖, u·c). glibc's `atan2` was a fifth of a whole swarm step (perf, N =
-//! 10,000), four times the cost of the `exp` next to it. This is Cephes' `atan`
-//! (S. Moshier): reduction to |x| ≤ 0.66 and a (4, 5) rational approximation, within
-//! 2 ulp of `f64::atan2` on the half-plane sin ≥ 0 (tested below).
+//! atan2(‖u×c‖, u·c), and the Gaussian's exp. glibc's `atan2` was a fifth of a whole
+//! swarm step (perf, N = 10,000), and `exp` with its error-handling wrapper ~90
+//! instructions. These are Cephes' (S. Moshier) `atan` — reduction to |x| ≤ 0.66 and a
+//! (4, 5) rational — and `exp` — e^x = 2^k e^r, |r| ≤ ln2/2, and a (2, 3) Padé form —
+//! both within 2 ulp of the library (tested below).
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -55,6 +56,35 @@ pub fn angle_of(sin: f64, cos: f64) -> f64 {
     }
 }
 
+const EXP_P: [f64; 3] = [1.261_771_930_748_106e-4, 3.029_944_077_074_419_6e-2, 1.0];
+const EXP_Q: [f64; 4] =
+    [3.001_985_051_386_644_5e-6, 2.524_483_403_496_841e-3, 2.272_655_482_081_550_3e-1, 2.0];
+/// ln 2 split so that k·LN2_HI is exact for |k| < 2¹¹.
+const LN2_HI: f64 = 6.931_457_519_531_25e-1;
+const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
+
+/// e^x, within 2 ulp of `f64::exp`; 0 below −708 (no subnormals), +∞ above 709.7.
+#[inline]
+pub fn exp(x: f64) -> f64 {
+    if !(-708.0..=709.0).contains(&x) {
+        return if x.is_nan() {
+            x
+        } else if x < 0.0 {
+            0.0
+        } else {
+            x.exp()
+        };
+    }
+    let k = (std::f64::consts::LOG2_E * x).round();
+    let r = x - k * LN2_HI - k * LN2_LO;
+    let rr = r * r;
+    let p = r * ((EXP_P[0] * rr + EXP_P[1]) * rr + EXP_P[2]);
+    let q = ((EXP_Q[0] * rr + EXP_Q[1]) * rr + EXP_Q[2]) * rr + EXP_Q[3];
+    let e = 1.0 + 2.0 * (p / (q - p));
+    // 2^k for k in [−1021, 1023]: the exponent field directly
+    e * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,5 +115,27 @@ mod tests {
             assert!(ulps(angle_of(s, c), f64::atan2(s, c)) <= 1.0, "({s}, {c})");
         }
         assert!(angle_of(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn exp_agrees_with_the_library() {
+        let mut seed = 0x853c_49e6_748f_ea9b_u64;
+        let mut worst = 0.0f64;
+        for _ in 0..200_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let t = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let x = if t < 0.5 { 1400.0 * t - 700.0 } else { 4.0 * t - 3.0 };
+            worst = worst.max(ulps(exp(x), x.exp()));
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-800.0), 0.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert!(exp(f64::NAN).is_nan());
+        assert_eq!(exp(800.0), f64::INFINITY);
+        assert!(ulps(exp(709.0), 709f64.exp()) <= 2.0);
+        assert!(ulps(exp(-708.0), (-708f64).exp()) <= 2.0);
     }
 }
