@@ -36,6 +36,7 @@ pub struct AgentConfig {
     pub limits: LimitsConfig,
     pub timeouts: TimeoutsConfig,
     pub exchange: ExchangeConfig,
+    pub separation: SeparationConfig,
     pub quadrature: QuadratureSettings,
     pub zenoh: ZenohConfig,
 }
@@ -175,6 +176,24 @@ pub struct ExchangeConfig {
     pub shrink_ratio: f64,
 }
 
+/// Minimum separation between drones (`crate::separation`): a repulsion from every other
+/// drone within `influence-distance`, and no approach inside `min-distance`. Applies to the
+/// agent's own commands (mode `active`); the hard limits (`limits.*`) still come last.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", default, deny_unknown_fields)]
+pub struct SeparationConfig {
+    /// Off: the coverage command goes to the limits unchanged (for paper reproductions).
+    pub enabled: bool,
+    /// Hard radius (m): never close in on another drone nearer than this; move away from it.
+    pub min_distance: f64,
+    /// Repulsion starts at this distance (m); must exceed `min-distance`.
+    pub influence_distance: f64,
+    /// Speed (m/s) of the repulsive push at `min-distance` (never above `limits.max-speed`).
+    pub repulsion_speed: f64,
+    /// Seconds a dropped neighbour's last known position is still avoided (0: not at all).
+    pub ghost_hold: f64,
+}
+
 /// Zenoh session settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", default, deny_unknown_fields)]
@@ -203,6 +222,7 @@ impl Default for AgentConfig {
             limits: LimitsConfig::default(),
             timeouts: TimeoutsConfig::default(),
             exchange: ExchangeConfig::default(),
+            separation: SeparationConfig::default(),
             quadrature: QuadratureSettings::default(),
             zenoh: ZenohConfig::default(),
         }
@@ -249,6 +269,18 @@ impl Default for TimeoutsConfig {
 impl Default for ExchangeConfig {
     fn default() -> Self {
         ExchangeConfig { cap_margin: 0.05, shrink_ratio: 1.3 }
+    }
+}
+
+impl Default for SeparationConfig {
+    fn default() -> Self {
+        SeparationConfig {
+            enabled: true,
+            min_distance: 1.5,
+            influence_distance: 3.0,
+            repulsion_speed: 2.0,
+            ghost_hold: 10.0,
+        }
     }
 }
 
@@ -346,6 +378,7 @@ impl AgentConfig {
                 reason: format!("must be ≥ 1, got {}", self.exchange.shrink_ratio),
             });
         }
+        self.separation.validate()?;
         positive("quadrature.rel-tol", self.quadrature.rel_tol)?;
         if self.quadrature.max_depth > 20 {
             return Err(ConfigError::Invalid {
@@ -359,6 +392,29 @@ impl AgentConfig {
     /// Control period (s).
     pub fn period(&self) -> f64 {
         1.0 / self.rate_hz
+    }
+}
+
+impl SeparationConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        positive("separation.min-distance", self.min_distance)?;
+        if !(self.influence_distance.is_finite() && self.influence_distance > self.min_distance) {
+            return Err(ConfigError::Invalid {
+                field: "separation.influence-distance",
+                reason: format!(
+                    "must be finite and greater than separation.min-distance ({}), got {}",
+                    self.min_distance, self.influence_distance
+                ),
+            });
+        }
+        positive("separation.repulsion-speed", self.repulsion_speed)?;
+        if !(self.ghost_hold.is_finite() && self.ghost_hold >= 0.0) {
+            return Err(ConfigError::Invalid {
+                field: "separation.ghost-hold",
+                reason: format!("must be finite and ≥ 0, got {}", self.ghost_hold),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -407,6 +463,7 @@ mod tests {
     fn shipped_config_parses_and_validates() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/agent.toml");
         let cfg = AgentConfig::load(&path).unwrap();
+        assert_eq!(cfg.separation, SeparationConfig::default(), "agent.toml shows the defaults");
         assert!(!cfg.zenoh.multicast_scouting, "local configs keep multicast scouting off");
         for e in cfg.zenoh.listen.iter().chain(&cfg.zenoh.connect) {
             assert!(e.contains("127.0.0.1"), "shipped endpoint {e} is not loopback");
@@ -426,6 +483,13 @@ mod tests {
             ("swarm = \"a/b\"", "swarm"),
             ("law = \"tvd-c\"", "tvd-c"),
             ("[quadrature]\nrel-tol = 0.0", "quadrature.rel-tol"),
+            ("[separation]\nmin-distance = 0.0", "separation.min-distance"),
+            ("[separation]\nmin-distance = -1.5", "separation.min-distance"),
+            ("[separation]\ninfluence-distance = 1.0", "separation.influence-distance"),
+            ("[separation]\ninfluence-distance = inf", "separation.influence-distance"),
+            ("[separation]\nrepulsion-speed = 0.0", "separation.repulsion-speed"),
+            ("[separation]\nghost-hold = -1.0", "separation.ghost-hold"),
+            ("[separation]\nghost-hold = nan", "separation.ghost-hold"),
         ];
         for (text, field) in cases {
             let e = AgentConfig::from_toml(text, "test").unwrap_err().to_string();
@@ -433,6 +497,8 @@ mod tests {
         }
         let e = AgentConfig::from_toml("colour = 1", "x.toml").unwrap_err().to_string();
         assert!(e.contains("colour") && e.contains("x.toml"), "{e}");
+        let e = AgentConfig::from_toml("[separation]\nmin-dist = 1.0", "x.toml").unwrap_err();
+        assert!(e.to_string().contains("min-dist"), "{e}");
         let e = AgentConfig::from_toml("law = \"fastest\"", "x.toml").unwrap_err().to_string();
         assert!(e.contains("law") || e.contains("fastest"), "{e}");
     }

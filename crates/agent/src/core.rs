@@ -14,6 +14,10 @@
 //!
 //! All times are seconds on the fleet's shared clock (UNIX time in the driver); the core
 //! never reads a clock. [`Agent::poll_timeout`] says when to call [`Agent::tick`] next.
+//!
+//! Each tick's command: the coverage law (eq 17, [`crate::control`]), then the minimum
+//! separation from every heard agent and every ghost ([`crate::separation`]), then the
+//! hard limits ([`crate::limits`]).
 
 use cinedome_coverage::density::DensityField;
 use cinedome_coverage::geometry::{Hemisphere, Vec3};
@@ -30,6 +34,7 @@ use crate::counters::{Channel, Counters};
 use crate::interest::Interest;
 use crate::limits::{limit_velocity, yaw_toward};
 use crate::neighbours::{Insert, NeighbourTable};
+use crate::separation::Separation;
 use crate::target::TargetTrack;
 use crate::vehicle::{FlightAction, VehicleHealth, VelocityCommand};
 
@@ -82,6 +87,7 @@ pub struct Agent {
     mode: Mode,
     hold: Option<HoldReason>,
     neighbours: NeighbourTable,
+    separation: Separation,
     target: TargetTrack,
     density: DensityInUse,
     own: Option<(Vec3, f64)>,
@@ -116,6 +122,7 @@ impl Agent {
             mode,
             hold: None,
             neighbours: NeighbourTable::default(),
+            separation: Separation::new(id),
             target: TargetTrack::default(),
             density: DensityInUse {
                 field: DensityField::uniform(),
@@ -154,6 +161,11 @@ impl Agent {
     /// Ids of every agent currently heard.
     pub fn heard(&self) -> Vec<u32> {
         self.neighbours.ids().collect()
+    }
+
+    /// Ids of the dropped agents whose last positions are still avoided (ghosts).
+    pub fn ghosts(&self) -> Vec<u32> {
+        self.separation.ghost_ids()
     }
 
     /// The bins whose states this agent wants.
@@ -198,6 +210,7 @@ impl Agent {
         let outcome = self.neighbours.insert(msg, now);
         match outcome {
             Insert::Joined => {
+                self.separation.heard(id);
                 self.counters.joins += 1;
                 tracing::info!(agent = self.id, neighbour = id, "agent joined");
             }
@@ -207,11 +220,13 @@ impl Agent {
         Ok(outcome)
     }
 
-    /// A neighbour's liveliness token went away.
-    pub fn on_neighbour_left(&mut self, id: u32, _now: f64) {
-        if self.neighbours.remove(id) {
+    /// A neighbour's liveliness token went away: it is dropped from the cell at once.
+    /// Its last position is avoided for `separation.ghost-hold` seconds.
+    pub fn on_neighbour_left(&mut self, id: u32, now: f64) {
+        if let Some(heard) = self.neighbours.remove(id) {
             self.counters.leaves += 1;
             tracing::info!(agent = self.id, neighbour = id, "agent left (liveliness)");
+            self.separation.dropped(&heard, now, &self.cfg.separation, &mut self.counters);
         }
     }
 
@@ -393,10 +408,12 @@ impl Agent {
         } else {
             self.next_tick
         };
-        for id in self.neighbours.expire(now, self.cfg.timeouts.neighbour) {
+        for heard in self.neighbours.expire(now, self.cfg.timeouts.neighbour) {
             self.counters.leaves += 1;
-            tracing::info!(agent = self.id, neighbour = id, "agent dropped (timeout)");
+            tracing::info!(agent = self.id, neighbour = heard.state.id, "agent dropped (timeout)");
+            self.separation.dropped(&heard, now, &self.cfg.separation, &mut self.counters);
         }
+        self.separation.forget(now, &self.cfg.separation, &mut self.counters);
         self.supervise_target(now);
         let (dome, feed_forward) = self.dome_now(now);
         let own_health = self.own_health(now);
@@ -435,8 +452,18 @@ impl Agent {
         };
         let position = self.own.map_or(dome.center, |(x, _)| x);
         let wanted = if self.mode == Mode::Active && own_health == InputHealth::Fresh {
-            steering.as_ref().map_or(Vec3::zeros(), |s| s.velocity)
+            let coverage = steering.as_ref().map_or(Vec3::zeros(), |s| s.velocity);
+            // Separation has priority over coverage; the hard limits come last.
+            self.separation.command(
+                &position,
+                coverage,
+                &self.neighbours,
+                now,
+                &self.cfg,
+                &mut self.counters,
+            )
         } else {
+            self.separation.idle();
             Vec3::zeros()
         };
         let velocity = limit_velocity(wanted, &position, &self.cfg.limits);
@@ -491,3 +518,7 @@ impl Agent {
 #[cfg(test)]
 #[path = "core_tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "core_separation_tests.rs"]
+mod separation_tests;

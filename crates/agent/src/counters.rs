@@ -1,4 +1,5 @@
-//! Counts of refused and ignored inputs, by channel and reason.
+//! Counts of refused and ignored inputs, by channel and reason, and of the core's
+//! interventions (separation, ghosts).
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -36,6 +37,14 @@ pub struct Counters {
     pub leaves: u64,
     /// Ticks whose own cell could not be computed (held with zero tangential command).
     pub control_failures: u64,
+    /// Ticks whose command the separation term changed: another drone (heard or a ghost)
+    /// within `separation.influence-distance`.
+    pub separation_interventions: u64,
+    /// Ticks with another drone (heard or a ghost) inside `separation.min-distance`.
+    pub separation_breaches: u64,
+    /// Dropped neighbours kept as ghosts, and ghosts forgotten after `separation.ghost-hold`.
+    pub ghosts_added: u64,
+    pub ghosts_forgotten: u64,
 }
 
 impl Counters {

@@ -3,6 +3,7 @@
 //! # Layout
 //! * [`core`]: [`Agent`] — events in (`on_*`), [`Agent::tick`] out; no I/O, no clock.
 //! * [`control`]: eq 17 from the agent's own cell.
+//! * [`separation`]: minimum separation from other drones and the ghosts of dropped ones.
 //! * [`config`]: `configs/agent.toml`, validated.
 //! * [`neighbours`], [`target`], [`interest`], [`limits`], [`counters`]: pieces of the core.
 //! * [`driver`], [`session`]: the tokio + Zenoh driver.
@@ -17,6 +18,7 @@ pub mod interest;
 pub mod limits;
 pub mod loopback;
 pub mod neighbours;
+pub mod separation;
 pub mod session;
 pub mod target;
 pub mod vehicle;

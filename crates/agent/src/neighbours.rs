@@ -50,23 +50,22 @@ impl NeighbourTable {
         }
     }
 
-    /// Forget an agent (its liveliness token went away). Returns whether it was known.
-    pub fn remove(&mut self, id: u32) -> bool {
-        self.heard.remove(&id).is_some()
+    /// Forget an agent (its liveliness token went away). Returns its last entry if it was
+    /// known.
+    pub fn remove(&mut self, id: u32) -> Option<Heard> {
+        self.heard.remove(&id)
     }
 
-    /// Drop every agent silent for longer than `timeout`; returns their ids.
-    pub fn expire(&mut self, now: f64, timeout: f64) -> Vec<u32> {
+    /// Drop every agent silent for longer than `timeout`; returns their last entries,
+    /// by ascending id.
+    pub fn expire(&mut self, now: f64, timeout: f64) -> Vec<Heard> {
         let gone: Vec<u32> = self
             .heard
             .iter()
             .filter(|(_, h)| now - h.received_at > timeout)
             .map(|(id, _)| *id)
             .collect();
-        for id in &gone {
-            self.heard.remove(id);
-        }
-        gone
+        gone.iter().filter_map(|id| self.heard.remove(id)).collect()
     }
 
     /// The positions of every heard agent.
@@ -85,6 +84,11 @@ impl NeighbourTable {
 
     pub fn is_empty(&self) -> bool {
         self.heard.is_empty()
+    }
+
+    /// Every heard agent, by ascending id.
+    pub fn iter(&self) -> impl Iterator<Item = &Heard> + '_ {
+        self.heard.values()
     }
 
     /// Ids of every heard agent, ascending.
