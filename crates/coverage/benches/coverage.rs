@@ -73,9 +73,9 @@ fn report_accuracy() {
     let d = dome();
     let fine = QuadratureConfig { rel_tol: 1e-13, max_depth: 14, max_triangles: 1 << 20 };
     for (name, density) in [("smooth σ=2.2", smooth()), ("sharp σ=0.3", sharp())] {
-        for n in [30usize, 1000] {
+        for (n, rel_tol) in [(30usize, 1e-8), (1000, 1e-8), (30, 1e-6), (1000, 1e-6)] {
             let xs = swarm(n);
-            let mut a = SwarmEvaluator::new(QuadratureConfig::default());
+            let mut a = SwarmEvaluator::new(QuadratureConfig { rel_tol, ..Default::default() });
             let mut b = SwarmEvaluator::new(fine);
             let ea = a.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
             let eb = b.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
@@ -87,8 +87,8 @@ fn report_accuracy() {
             }
             let tris: u32 = ea.integrals.iter().map(|c| c.triangles).sum();
             println!(
-                "accuracy {name:<13} N={n:<5} centroid error / cell size: max {worst:.1e}, mean {:.1e}; \
-                 {:.1} triangles per cell",
+                "accuracy {name:<13} N={n:<5} rel-tol {rel_tol:.0e}: centroid error / cell size: \
+                 max {worst:.1e}, mean {:.1e}; {:.1} triangles per cell",
                 sum / n as f64,
                 tris as f64 / n as f64
             );
@@ -96,14 +96,19 @@ fn report_accuracy() {
     }
 }
 
+/// `rel-tol` = 10^(−TOL): 8 is the library default, 6 the agent's (configs/agent.toml).
+fn config<const TOL: i32>() -> QuadratureConfig {
+    QuadratureConfig { rel_tol: 10f64.powi(-TOL), ..Default::default() }
+}
+
 /// One agent's full TVD-D1 step: its cell from 12 candidates, the integrals with ∂c/∂t
 /// and the Jacobian blocks, and the command (eq 17).
-#[divan::bench(args = ["smooth", "sharp"])]
-fn agent_tvd_d1_step(bencher: Bencher, density: &str) {
+#[divan::bench(args = ["smooth", "sharp"], consts = [8, 6])]
+fn agent_tvd_d1_step<const TOL: i32>(bencher: Bencher, density: &str) {
     let d = dome();
     let density = if density == "smooth" { smooth() } else { sharp() };
     let (me, cands) = agent_case();
-    let cfg = QuadratureConfig::default();
+    let cfg = config::<TOL>();
     let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
     bencher.bench(|| {
         let cell = GeodesicCell::build(&d, 0, &me, divan::black_box(&cands)).unwrap();
@@ -125,13 +130,13 @@ fn agent_cell_only(bencher: Bencher) {
 
 /// The whole swarm's TVD-D1 step: all cells (reusing last step's radii), integrals,
 /// velocities. Uses every core (rayon).
-#[divan::bench(args = [30, 1000, 10000], sample_count = 20)]
-fn swarm_tvd_d1_step(bencher: Bencher, n: usize) {
+#[divan::bench(args = [30, 1000, 10000], consts = [8, 6], sample_count = 20)]
+fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
     let d = dome();
     let density = smooth();
     let xs = swarm(n);
     let radii = vec![d.radius; n];
-    let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+    let mut sw = SwarmEvaluator::new(config::<TOL>());
     sw.cells(&d, &xs).unwrap();
     let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
     bencher.bench_local(|| {

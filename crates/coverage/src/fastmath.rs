@@ -75,7 +75,9 @@ pub fn exp(x: f64) -> f64 {
             x.exp()
         };
     }
-    let k = (std::f64::consts::LOG2_E * x).round();
+    // round to nearest by the 1.5·2⁵² trick: `f64::round` is a libm call on baseline x86-64
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let k = (std::f64::consts::LOG2_E * x + SHIFTER) - SHIFTER;
     let r = x - k * LN2_HI - k * LN2_LO;
     let rr = r * r;
     let p = r * ((EXP_P[0] * rr + EXP_P[1]) * rr + EXP_P[2]);

@@ -125,6 +125,7 @@ impl Hemisphere {
 }
 
 /// Angle between two non-zero vectors, in [0, π].
+#[inline]
 pub fn angle_between(a: &Vec3, b: &Vec3) -> f64 {
     crate::fastmath::angle_of(a.cross(b).norm(), a.dot(b))
 }

@@ -8,7 +8,8 @@
 //! * [`geometry`]: the dome, projection, geodesic distance (eq 8), spherical coordinates.
 //! * [`cell`]: the geodesic Voronoi cell of one agent (eq 2), its arcs and neighbours.
 //! * [`density`]: φ(q, t) and ∂φ/∂t: Gaussian hot spots (eqs 28–29), floor, uniform.
-//! * [`quadrature`]: adaptive cubature on spherical triangles and arcs.
+//! * [`quadrature`]: cubature on spherical triangles and arcs (a-priori or adaptive).
+//! * [`fastmath`]: atan2 and exp for the quadrature's inner loop.
 //! * [`integrals`]: σ_i, m_i, c_i, ∂c_i/∂t, ∂c_i/∂p_i, ∂c_i/∂p_j (eqs 11–26).
 //! * [`laws`]: Lloyd, TVD-D0/D1/Dn/C, tangent TVD-D1, normal term, eq 17.
 //! * [`swarm`]: the whole swarm at once, parallel, for the simulator.

@@ -1,14 +1,19 @@
-//! Quadrature on the unit sphere: adaptive cubature over spherical triangles and
-//! Gauss–Kronrod rules along great-circle arcs, both with error estimates.
+//! Quadrature on the unit sphere: cubature over spherical triangles and Gauss rules
+//! along great-circle arcs, each either trusted a priori or adaptive with an error
+//! estimate.
 //!
 //! A spherical triangle (a, b, c) is the radial projection of the planar triangle with
 //! the same corners: x(λ) = λ₀a + λ₁b + λ₂c, u = x/‖x‖, dΩ = det(a, b, c)/‖x‖³ dλ₁dλ₂.
-//! On it we apply the 16-point degree-8 rule of Dunavant (1985) and, on the same
-//! triangle, the 7-point degree-5 rule of Radon (1948); their difference is a
-//! (conservative) estimate of the error of the degree-8 result. Triangles whose
-//! estimate exceeds their share of the tolerance are split in four at the edge
-//! midpoints (exactly tiling the spherical triangle) and refined, up to `max_depth`.
-//! Arcs use Gauss 7 / Kronrod 15 with bisection.
+//!
+//! * **A priori.** Where the integrand's smoothness is known (the density's hot spots,
+//!   see [`smoothness_ratio`]), a single rule is used when its measured error model is
+//!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 16-point
+//!   degree-8 rule of Dunavant (1985) ([`TrustedRule`]); Gauss–Legendre 5 on arcs.
+//! * **Adaptive.** Otherwise both triangle rules are applied and their difference
+//!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
+//!   share of the tolerance are split in four at the edge midpoints (exactly tiling the
+//!   spherical triangle), worst first, up to `max_depth`. Arcs use Gauss–Kronrod 3/7 or
+//!   7/15 with bisection, on the arc's chord (no trigonometry per node).
 
 use serde::{Deserialize, Serialize};
 
