@@ -57,6 +57,28 @@ pub trait FrozenDensity: Sync {
         self.sample(u, ln_scale).value
     }
 
+    /// [`FrozenDensity::sample`] at every point of `us` (the nodes of one rule), into
+    /// `values` and, when `with_rate`, `rates` (left untouched otherwise). An
+    /// implementation can hoist per-feature work out of the loop over points, whose
+    /// iterations are independent.
+    fn sample_many(
+        &self,
+        us: &[Vec3],
+        ln_scale: f64,
+        with_rate: bool,
+        values: &mut [f64],
+        rates: &mut [f64],
+    ) {
+        for ((u, v), r) in us.iter().zip(values.iter_mut()).zip(rates.iter_mut()) {
+            if with_rate {
+                let d = self.sample(u, ln_scale);
+                (*v, *r) = (d.value, d.rate);
+            } else {
+                *v = self.value(u, ln_scale);
+            }
+        }
+    }
+
     /// ln of an upper bound of φ over the cell (so that scaled values are ≤ a few).
     /// The default, 0, suits densities of moderate range.
     fn ln_scale_over(&self, _cell: &GeodesicCell) -> f64 {
@@ -317,6 +339,38 @@ impl FrozenDensity for FrozenField {
         value
     }
 
+    fn sample_many(
+        &self,
+        us: &[Vec3],
+        ln_scale: f64,
+        with_rate: bool,
+        values: &mut [f64],
+        rates: &mut [f64],
+    ) {
+        let n = us.len().min(values.len());
+        let floor = crate::fastmath::exp(self.ln_floor - ln_scale);
+        values[..n].fill(floor);
+        if with_rate {
+            rates[..n].fill(0.0);
+        }
+        for h in &self.hotspots {
+            let shift = h.ln_amplitude - ln_scale;
+            for i in 0..n {
+                let u = &us[i];
+                let sin = u.cross(&h.center).norm();
+                let theta = crate::fastmath::angle_of(sin, u.dot(&h.center));
+                let e = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
+                values[i] += e;
+                if with_rate {
+                    // eq 29, as in `sample`
+                    let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
+                    let drift = 2.0 * h.inv_sigma2 * k * u.dot(&h.center_rate);
+                    rates[i] += e * (drift + h.amplitude_rate);
+                }
+            }
+        }
+    }
+
     fn ln_scale_over(&self, cell: &GeodesicCell) -> f64 {
         self.hotspots.iter().fold(self.ln_floor, |acc, h| {
             let d = cell.angular_distance_to(&h.center);
@@ -446,6 +500,24 @@ mod tests {
                 assert!((fd - an).abs() < 1e-6 * (1.0 + an.abs()), "point {i} t={t}: {fd} vs {an}");
             }
         }
+    }
+
+    #[test]
+    fn many_samples_agree_with_one_at_a_time() {
+        let frozen = moving_pulsing().freeze(8.0, 2.0);
+        let us: Vec<Vec3> = (0..16)
+            .map(|k| Spherical { polar: 0.1 * k as f64, azimuth: 0.4 * k as f64 - 3.0 }.unit())
+            .collect();
+        let (mut values, mut rates) = ([0.0; 16], [0.0; 16]);
+        frozen.sample_many(&us, 1.5, true, &mut values, &mut rates);
+        for (i, u) in us.iter().enumerate() {
+            let one = frozen.sample(u, 1.5);
+            assert!((values[i] - one.value).abs() <= 1e-15 * one.value, "point {i}");
+            assert!((rates[i] - one.rate).abs() <= 1e-14 * one.rate.abs().max(1e-300), "point {i}");
+        }
+        let mut plain = [0.0; 16];
+        frozen.sample_many(&us, 1.5, false, &mut plain, &mut rates);
+        assert_eq!(plain, values);
     }
 
     #[test]

@@ -40,7 +40,7 @@ use crate::cell::{Boundary, GeodesicCell};
 use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
 use crate::quadrature::{
-    Integrand, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
+    Integrand, MAX_NODES, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
     smoothness_ratio, trusted_arc,
 };
 
@@ -169,36 +169,30 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 
     #[inline]
     fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; AREA_K]) {
-        let s = u.dot(&self.site);
-        let v = u - self.site * s;
-        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
         let (phi, rate) = if self.with_rate {
             let d = self.density.sample(u, self.ln_scale);
-            (d.value * weight, d.rate * weight)
+            (d.value, d.rate)
         } else {
-            (self.density.value(u, self.ln_scale) * weight, 0.0)
+            (self.density.value(u, self.ln_scale), 0.0)
         };
-        let kphi = kern.k * phi;
-        let krate = kern.k * rate;
-        let dk = kern.dk * phi;
-        let dh = kern.dh * phi;
-        let o = sym_outer(&v);
-        acc[PLAIN] += phi;
-        acc[MASS] += kern.h * phi;
-        acc[T] += kphi * v.x;
-        acc[T + 1] += kphi * v.y;
-        acc[T + 2] += kphi * v.z;
-        acc[COST] += kern.theta * kern.theta * phi;
-        acc[T_RATE] += krate * v.x;
-        acc[T_RATE + 1] += krate * v.y;
-        acc[T_RATE + 2] += krate * v.z;
-        acc[MASS_RATE] += kern.h * rate;
-        for (a, x) in acc[K2..K2 + 6].iter_mut().zip(o) {
-            *a += dk * x;
+        self.accumulate_sampled(u, phi * weight, rate * weight, acc);
+    }
+
+    /// The density first for every node, then the kernels and sums.
+    #[inline]
+    fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
+        let count = us.len().min(MAX_NODES);
+        let (mut phi, mut rate) = ([0.0; MAX_NODES], [0.0; MAX_NODES]);
+        self.density.sample_many(
+            &us[..count],
+            self.ln_scale,
+            self.with_rate,
+            &mut phi[..count],
+            &mut rate[..count],
+        );
+        for i in 0..count {
+            self.accumulate_sampled(&us[i], phi[i] * weights[i], rate[i] * weights[i], acc);
         }
-        acc[B] += dh * v.x;
-        acc[B + 1] += dh * v.y;
-        acc[B + 2] += dh * v.z;
     }
 
     /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the
@@ -222,6 +216,37 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     }
 }
 
+impl<F: FrozenDensity> AreaIntegrand<'_, F> {
+    /// `acc +=` the integrands at `u` with φ·w = `phi` and ∂φ/∂t·w = `rate`.
+    #[inline]
+    fn accumulate_sampled(&self, u: &Vec3, phi: f64, rate: f64, acc: &mut [f64; AREA_K]) {
+        let s = u.dot(&self.site);
+        let v = u - self.site * s;
+        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
+        let kphi = kern.k * phi;
+        let krate = kern.k * rate;
+        let dk = kern.dk * phi;
+        let dh = kern.dh * phi;
+        let o = sym_outer(&v);
+        acc[PLAIN] += phi;
+        acc[MASS] += kern.h * phi;
+        acc[T] += kphi * v.x;
+        acc[T + 1] += kphi * v.y;
+        acc[T + 2] += kphi * v.z;
+        acc[COST] += kern.theta * kern.theta * phi;
+        acc[T_RATE] += krate * v.x;
+        acc[T_RATE + 1] += krate * v.y;
+        acc[T_RATE + 2] += krate * v.z;
+        acc[MASS_RATE] += kern.h * rate;
+        for (a, x) in acc[K2..K2 + 6].iter_mut().zip(o) {
+            *a += dk * x;
+        }
+        acc[B] += dh * v.x;
+        acc[B + 1] += dh * v.y;
+        acc[B + 2] += dh * v.z;
+    }
+}
+
 /// Values per point along the arc shared with neighbour j (unit-sphere length dα).
 const ARC_K: usize = 21;
 
@@ -239,10 +264,51 @@ struct ArcIntegrand<'a, F> {
 impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     #[inline]
     fn eval(&self, u: &Vec3) -> [f64; ARC_K] {
+        self.values(u, self.density.value(u, self.ln_scale))
+    }
+
+    /// The density first for every node, then the kernels and sums.
+    #[inline]
+    fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
+        let count = us.len().min(MAX_NODES);
+        let mut phi = [0.0; MAX_NODES];
+        let mut unused = [0.0; MAX_NODES];
+        self.density.sample_many(
+            &us[..count],
+            self.ln_scale,
+            false,
+            &mut phi[..count],
+            &mut unused[..count],
+        );
+        for i in 0..count {
+            let values = self.values(&us[i], phi[i] * weights[i]);
+            for (a, x) in acc.iter_mut().zip(values) {
+                *a += x;
+            }
+        }
+    }
+
+    fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
+        e.iter().fold(0.0, |m, x| m.max(x.abs()))
+    }
+
+    fn trusted_arc(&self, ends: &[Vec3], size: f64) -> bool {
+        self.trust_tol
+            .is_some_and(|tol| trusted_arc(smoothness_ratio(self.features, ends, size), tol))
+    }
+
+    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
+        near_unresolved(self.features, points, size)
+    }
+}
+
+impl<F: FrozenDensity> ArcIntegrand<'_, F> {
+    /// The integrands at `u` for the (scaled, possibly weighted) density value `phi`.
+    #[inline]
+    fn values(&self, u: &Vec3, phi: f64) -> [f64; ARC_K] {
         let s = u.dot(&self.site);
         let v = u - self.site * s;
         let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
-        let phi = self.density.value(u, self.ln_scale);
         let pj = tangent_part(&self.neighbour, u);
         let (kphi, hphi) = (kern.k * phi, kern.h * phi);
         let o = sym_outer(&v);
@@ -269,19 +335,6 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
             hphi * pj.y,
             hphi * pj.z,
         ]
-    }
-
-    fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
-        e.iter().fold(0.0, |m, x| m.max(x.abs()))
-    }
-
-    fn trusted_arc(&self, ends: &[Vec3], size: f64) -> bool {
-        self.trust_tol
-            .is_some_and(|tol| trusted_arc(smoothness_ratio(self.features, ends, size), tol))
-    }
-
-    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
-        near_unresolved(self.features, points, size)
     }
 }
 

@@ -167,6 +167,14 @@ pub(crate) trait Integrand<const K: usize> {
     fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; K]) {
         axpy(acc, weight, &self.eval(u));
     }
+    /// `acc += Σ_k weights[k] · eval(us[k])` over the nodes of one rule; an integrand may
+    /// evaluate its parts for all nodes at once (independent iterations, shared setup).
+    #[inline]
+    fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; K]) {
+        for (u, w) in us.iter().zip(weights) {
+            self.accumulate(u, *w, acc);
+        }
+    }
     /// The size of an error vector, in the units the tolerance is given in.
     fn error_norm(&self, err: &[f64; K]) -> f64;
     /// The magnitude of a value, in the same units (the `size` of [`estimated_error`]).
@@ -292,17 +300,23 @@ fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
 fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f: &F) -> [f64; K] {
     // a·(b×c) = a·((b−a)×(c−a)): the differences keep full relative accuracy on tiny
     // triangles, where b×c of nearly parallel unit vectors would cancel.
-    let det = tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])));
-    let mut acc = [0.0; K];
-    for (l, w) in rule {
+    let half_det = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])));
+    let mut us = [Vec3::zeros(); MAX_NODES];
+    let mut weights = [0.0; MAX_NODES];
+    let count = rule.len().min(MAX_NODES);
+    for ((l, w), (u, weight)) in rule.iter().zip(us.iter_mut().zip(weights.iter_mut())) {
         let x = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
-        let n2 = x.norm_squared();
-        let n = n2.sqrt();
-        let u = x / n;
-        f.accumulate(&u, w * 0.5 * det / (n2 * n), &mut acc);
+        let inv = x.norm_squared().sqrt().recip();
+        *u = x * inv;
+        *weight = w * half_det * inv * inv * inv;
     }
+    let mut acc = [0.0; K];
+    f.accumulate_nodes(&us[..count], &weights[..count], &mut acc);
     acc
 }
+
+/// Most nodes of one triangle rule (Dunavant 8).
+pub(crate) const MAX_NODES: usize = 16;
 
 /// One triangle of a globally adaptive integration.
 #[derive(Debug, Clone)]
@@ -496,11 +510,14 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         return left;
     }
     if f.trusted_arc(&ends, angle) {
-        let mut acc = [0.0; K];
-        for &(x, w) in &GL5 {
+        let mut us = [Vec3::zeros(); GL5.len()];
+        let mut weights = [0.0; GL5.len()];
+        for (k, &(x, w)) in GL5.iter().enumerate() {
             let (u, jac) = chord.node(mid, half, x);
-            f.accumulate(&u, w * jac, &mut acc);
+            (us[k], weights[k]) = (u, w * jac);
         }
+        let mut acc = [0.0; K];
+        f.accumulate_nodes(&us, &weights, &mut acc);
         return acc;
     }
     let mut kronrod = [0.0; K];
