@@ -159,8 +159,9 @@ impl GeodesicCell {
 
     /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
     pub(crate) fn cutting_chord(&self) -> f64 {
-        let r = self.security_angle();
-        if r >= std::f64::consts::FRAC_PI_2 { 2.0 } else { 2.0 * r.sin() * (1.0 + 1e-9) }
+        // with c the largest vertex chord, c = 2 sin(R/2) and 2 sin R = 2c·√(1 − c²/4)
+        let c2 = self.vertices.iter().map(|v| (v - self.site).norm_squared()).fold(0.0, f64::max);
+        if c2 >= 2.0 { 2.0 } else { 2.0 * (c2 * (1.0 - 0.25 * c2)).sqrt() * (1.0 + 1e-9) }
     }
 
     /// Clip by the bisector half-space of neighbour `id` at unit direction `unit`;
