@@ -97,13 +97,7 @@ mod tests {
 
     #[test]
     fn agrees_with_the_library_atan2() {
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
         let mut worst = 0.0f64;
         for _ in 0..200_000 {
             let theta = if rnd() < 0.5 { std::f64::consts::PI * rnd() } else { 1e-9 * rnd() };
@@ -121,13 +115,10 @@ mod tests {
 
     #[test]
     fn exp_agrees_with_the_library() {
-        let mut seed = 0x853c_49e6_748f_ea9b_u64;
+        let mut rnd = crate::testing::uniform(0x853c_49e6_748f_ea9b);
         let mut worst = 0.0f64;
         for _ in 0..200_000 {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            let t = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let t = rnd();
             let x = if t < 0.5 { 1400.0 * t - 700.0 } else { 4.0 * t - 3.0 };
             worst = worst.max(ulps(exp(x), x.exp()));
         }

@@ -37,5 +37,7 @@ pub mod metrics;
 pub mod quadrature;
 pub mod report;
 pub mod swarm;
+#[cfg(test)]
+mod testing;
 
 pub use error::CoverageError;

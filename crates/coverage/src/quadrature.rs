@@ -703,13 +703,7 @@ mod tests {
     /// by `must_split` before any rule is trusted).
     #[test]
     fn trusted_rules_stay_within_their_error_model() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let rules = Rules::get();
         let mut worst = [0.0f64; 2];
         for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
@@ -772,13 +766,7 @@ mod tests {
     /// errors on Gaussian hot spots, as the triangle model is for its rules.
     #[test]
     fn trusted_arc_rule_stays_within_its_error_model() {
-        let mut seed = 0x51_7cc1_b727_220a_u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(0x51_7cc1_b727_220a);
         let mut worst = 0.0f64;
         for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
