@@ -160,8 +160,13 @@ impl GeodesicCell {
     /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
     pub(crate) fn cutting_chord(&self) -> f64 {
         // with c the largest vertex chord, c = 2 sin(R/2) and 2 sin R = 2c·√(1 − c²/4)
-        let c2 = self.vertices.iter().map(|v| (v - self.site).norm_squared()).fold(0.0, f64::max);
+        let c2 = self.largest_vertex_chord2();
         if c2 >= 2.0 { 2.0 } else { 2.0 * (c2 * (1.0 - 0.25 * c2)).sqrt() * (1.0 + 1e-9) }
+    }
+
+    /// max_v ‖v − u_i‖² over the vertices: the chord of R_i, squared.
+    fn largest_vertex_chord2(&self) -> f64 {
+        self.vertices.iter().map(|v| (v - self.site).norm_squared()).fold(0.0, f64::max)
     }
 
     /// Clip by the bisector half-space of neighbour `id` at unit direction `unit`;
@@ -345,9 +350,7 @@ impl GeodesicCell {
     /// Largest angle from the site to a vertex: R_i. Agents farther than 2·R_i from the
     /// site cannot cut the cell.
     pub fn security_angle(&self) -> f64 {
-        let chord2 =
-            self.vertices.iter().map(|v| (v - self.site).norm_squared()).fold(0.0, f64::max);
-        2.0 * (0.5 * chord2.sqrt()).min(1.0).asin()
+        2.0 * (0.5 * self.largest_vertex_chord2().sqrt()).min(1.0).asin()
     }
 
     /// Whether a unit direction lies in the cell (closed, with a 1e-12 tolerance).

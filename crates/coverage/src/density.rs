@@ -9,7 +9,7 @@
 //! Far from a sharp hot spot φ underflows (σ = 0.5 m on a 20 m dome gives e^(−14000)).
 //! Every quantity the control needs is a ratio of integrals of φ over one cell, so the
 //! integrator multiplies φ by e^(−s) with s = ln sup_cell φ (see
-//! [`FrozenDensity::ln_scale_over`]) and never underflows to 0/0.
+//! [`FrozenDensity::scale_and_features`]) and never underflows to 0/0.
 
 use std::f64::consts::TAU;
 
@@ -79,24 +79,13 @@ pub trait FrozenDensity: Sync {
         }
     }
 
-    /// ln of an upper bound of φ over the cell (so that scaled values are ≤ a few).
-    /// The default, 0, suits densities of moderate range.
-    fn ln_scale_over(&self, _cell: &GeodesicCell) -> f64 {
-        0.0
-    }
-
-    /// Narrow features (hot spots) that matter inside `cell` given the scale `ln_scale`:
-    /// the quadrature resolves each to its width before trusting its error estimate.
-    fn features_in(&self, _cell: &GeodesicCell, _ln_scale: f64) -> Vec<DensityFeature> {
-        Vec::new()
-    }
-
-    /// [`FrozenDensity::ln_scale_over`] and [`FrozenDensity::features_in`] together; an
-    /// implementation may bound both from one pass (the bound only needs to be an upper
-    /// bound of φ within a few e-folds, and the feature list may be more inclusive).
-    fn scale_and_features(&self, cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
-        let ln_scale = self.ln_scale_over(cell);
-        (ln_scale, self.features_in(cell, ln_scale))
+    /// For one cell: ln of an upper bound of φ over it (so that scaled values are ≤ 1,
+    /// and not below e^-30 everywhere), and the narrow features (hot spots) that matter
+    /// inside it, which the quadrature resolves to their width before trusting its error
+    /// estimate (the list may be more inclusive than needed). The default, (0, none),
+    /// suits densities of moderate range without narrow features.
+    fn scale_and_features(&self, _cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
+        (0.0, Vec::new())
     }
 }
 
@@ -314,29 +303,16 @@ impl Density for DensityField {
 impl FrozenDensity for FrozenField {
     #[inline]
     fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample {
-        let mut value = crate::fastmath::exp(self.ln_floor - ln_scale);
-        let mut rate = 0.0;
-        for h in &self.hotspots {
-            let sin = u.cross(&h.center).norm();
-            let theta = crate::fastmath::angle_of(sin, u.dot(&h.center));
-            let e = crate::fastmath::exp(h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale);
-            value += e;
-            // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
-            let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
-            let drift = 2.0 * h.inv_sigma2 * k * u.dot(&h.center_rate);
-            rate += e * (drift + h.amplitude_rate);
-        }
-        DensitySample { value, rate }
+        let (mut value, mut rate) = ([0.0], [0.0]);
+        self.sample_many(std::slice::from_ref(u), ln_scale, true, &mut value, &mut rate);
+        DensitySample { value: value[0], rate: rate[0] }
     }
 
     #[inline]
     fn value(&self, u: &Vec3, ln_scale: f64) -> f64 {
-        let mut value = crate::fastmath::exp(self.ln_floor - ln_scale);
-        for h in &self.hotspots {
-            let theta = angle_between(u, &h.center);
-            value += crate::fastmath::exp(h.ln_amplitude - theta * theta * h.inv_sigma2 - ln_scale);
-        }
-        value
+        let (mut value, mut unused) = ([0.0], [0.0]);
+        self.sample_many(std::slice::from_ref(u), ln_scale, false, &mut value, &mut unused);
+        value[0]
     }
 
     fn sample_many(
@@ -362,20 +338,13 @@ impl FrozenDensity for FrozenField {
                 let e = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
                 values[i] += e;
                 if with_rate {
-                    // eq 29, as in `sample`
+                    // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
                     let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
                     let drift = 2.0 * h.inv_sigma2 * k * u.dot(&h.center_rate);
                     rates[i] += e * (drift + h.amplitude_rate);
                 }
             }
         }
-    }
-
-    fn ln_scale_over(&self, cell: &GeodesicCell) -> f64 {
-        self.hotspots.iter().fold(self.ln_floor, |acc, h| {
-            let d = cell.angular_distance_to(&h.center);
-            acc.max(h.ln_amplitude - d * d * h.inv_sigma2)
-        })
     }
 
     /// One pass: each hot spot's distance to the cell is bounded below by its distance
@@ -410,17 +379,6 @@ impl FrozenDensity for FrozenField {
             .map(|(h, _)| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
             .collect();
         (ln_scale, features)
-    }
-
-    fn features_in(&self, cell: &GeodesicCell, ln_scale: f64) -> Vec<DensityFeature> {
-        self.hotspots
-            .iter()
-            .filter(|h| {
-                let d = cell.angular_distance_to(&h.center);
-                h.ln_amplitude - d * d * h.inv_sigma2 > ln_scale - FEATURE_RANGE
-            })
-            .map(|h| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
-            .collect()
     }
 }
 

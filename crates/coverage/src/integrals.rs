@@ -163,19 +163,8 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     #[inline]
     fn eval(&self, u: &Vec3) -> [f64; AREA_K] {
         let mut values = [0.0; AREA_K];
-        self.accumulate(u, 1.0, &mut values);
+        self.accumulate_nodes(std::slice::from_ref(u), &[1.0], &mut values);
         values
-    }
-
-    #[inline]
-    fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; AREA_K]) {
-        let (phi, rate) = if self.with_rate {
-            let d = self.density.sample(u, self.ln_scale);
-            (d.value, d.rate)
-        } else {
-            (self.density.value(u, self.ln_scale), 0.0)
-        };
-        self.accumulate_sampled(u, phi * weight, rate * weight, acc);
     }
 
     /// The density first for every node, then the kernels and sums.
@@ -342,13 +331,12 @@ impl<F: FrozenDensity> ArcIntegrand<'_, F> {
 fn fan_triangles(cell: &GeodesicCell) -> Vec<[Vec3; 3]> {
     let site = *cell.site();
     let verts = cell.vertices();
-    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
-        // every edge is at most 2R: nothing to split
-        return (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
-    }
-    let mut out = Vec::with_capacity(verts.len());
     let mut todo: Vec<[Vec3; 3]> =
         (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
+    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
+        return todo; // every edge is at most 2R: nothing to split
+    }
+    let mut out = Vec::with_capacity(verts.len());
     while let Some(t) = todo.pop() {
         let longest = [(0, 1), (1, 2), (2, 0)]
             .iter()

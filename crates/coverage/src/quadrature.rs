@@ -162,17 +162,13 @@ impl Rules {
 pub(crate) trait Integrand<const K: usize> {
     /// Values at unit direction `u` (to be multiplied by the area or length element).
     fn eval(&self, u: &Vec3) -> [f64; K];
-    /// `acc += weight · eval(u)`; an integrand may fold the weight in earlier.
-    #[inline]
-    fn accumulate(&self, u: &Vec3, weight: f64, acc: &mut [f64; K]) {
-        axpy(acc, weight, &self.eval(u));
-    }
     /// `acc += Σ_k weights[k] · eval(us[k])` over the nodes of one rule; an integrand may
-    /// evaluate its parts for all nodes at once (independent iterations, shared setup).
+    /// evaluate its parts for all nodes at once (independent iterations, shared setup)
+    /// and fold the weights in early.
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; K]) {
         for (u, w) in us.iter().zip(weights) {
-            self.accumulate(u, *w, acc);
+            axpy(acc, *w, &self.eval(u));
         }
     }
     /// The size of an error vector, in the units the tolerance is given in.
@@ -303,6 +299,7 @@ fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f
     let half_det = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])));
     let mut us = [Vec3::zeros(); MAX_NODES];
     let mut weights = [0.0; MAX_NODES];
+    debug_assert!(rule.len() <= MAX_NODES, "a rule with more than MAX_NODES nodes");
     let count = rule.len().min(MAX_NODES);
     for ((l, w), (u, weight)) in rule.iter().zip(us.iter_mut().zip(weights.iter_mut())) {
         let x = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
