@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::GeodesicCell;
 use crate::error::{CoverageError, check_positive};
-use crate::geometry::{Spherical, Vec3, angle_between, theta_over_sin};
+use crate::geometry::{Spherical, Vec3, angle_between};
 
 /// φ and ∂φ/∂t at one point, both multiplied by the same factor e^(−ln_scale).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -267,6 +267,9 @@ struct FrozenHotspot {
 }
 
 /// [`DensityField`] frozen at (r, t).
+/// Nodes per structure-of-arrays chunk in [`FrozenField::sample_many`].
+const NODE_CHUNK: usize = 8;
+
 #[derive(Debug, Clone)]
 pub struct FrozenField {
     ln_floor: f64,
@@ -315,6 +318,7 @@ impl FrozenDensity for FrozenField {
         value[0]
     }
 
+    #[inline]
     fn sample_many(
         &self,
         us: &[Vec3],
@@ -323,25 +327,49 @@ impl FrozenDensity for FrozenField {
         values: &mut [f64],
         rates: &mut [f64],
     ) {
-        let n = us.len().min(values.len());
+        let n = us.len().min(values.len()).min(rates.len());
         let floor = crate::fastmath::exp(self.ln_floor - ln_scale);
         values[..n].fill(floor);
         if with_rate {
             rates[..n].fill(0.0);
         }
-        for h in &self.hotspots {
-            let shift = h.ln_amplitude - ln_scale;
-            for i in 0..n {
-                let u = &us[i];
-                let sin = u.cross(&h.center).norm();
-                let theta = crate::fastmath::angle_of(sin, u.dot(&h.center));
-                let e = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
-                values[i] += e;
+        // Chunks of structure-of-arrays nodes: the loops below have no branch and
+        // vectorize (see `crate::simd`).
+        for (chunk, (values, rates)) in us
+            .chunks(NODE_CHUNK)
+            .zip(values[..n].chunks_mut(NODE_CHUNK).zip(rates.chunks_mut(NODE_CHUNK)))
+        {
+            let m = chunk.len();
+            let (mut x, mut y, mut z) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK], [0.0; NODE_CHUNK]);
+            for (i, u) in chunk.iter().enumerate() {
+                (x[i], y[i], z[i]) = (u.x, u.y, u.z);
+            }
+            for h in &self.hotspots {
+                let shift = h.ln_amplitude - ln_scale;
+                let c = h.center;
+                let (mut e, mut k) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK]);
+                for i in 0..NODE_CHUNK {
+                    let (cx, cy, cz) =
+                        (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
+                    let sin = (cx * cx + cy * cy + cz * cz).sqrt();
+                    let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
+                    let theta = crate::fastmath::angle_of_norm(sin, cos);
+                    e[i] = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
+                    // θ/sinθ for eq 29, by its series below 1e-3 rad
+                    let t2 = theta * theta;
+                    let series = 1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0));
+                    k[i] = if theta < 1e-3 { series } else { theta / sin.max(f64::MIN_POSITIVE) };
+                }
+                for (v, e) in values.iter_mut().zip(&e[..m]) {
+                    *v += e;
+                }
                 if with_rate {
                     // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
-                    let k = if theta < 1e-3 { theta_over_sin(theta) } else { theta / sin };
-                    let drift = 2.0 * h.inv_sigma2 * k * u.dot(&h.center_rate);
-                    rates[i] += e * (drift + h.amplitude_rate);
+                    let d = h.center_rate;
+                    for (i, r) in rates.iter_mut().enumerate().take(m) {
+                        let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
+                        *r += e[i] * (2.0 * h.inv_sigma2 * k[i] * along + h.amplitude_rate);
+                    }
                 }
             }
         }

@@ -26,11 +26,14 @@ const Q: [f64; 5] = [
 /// π/2 − fl(π/2), restored after the reduction.
 const MOREBITS: f64 = 6.123_233_995_736_766e-17;
 
-/// atan(x) for 0 ≤ x ≤ 1.
-#[inline]
+/// atan(x) for 0 ≤ x ≤ 1 (both reductions computed and one selected: no branch, so
+/// loops over nodes vectorize).
+#[inline(always)]
 fn atan_unit(x: f64) -> f64 {
-    let (base, extra, x) =
-        if x <= 0.66 { (0.0, 0.0, x) } else { (FRAC_PI_4, 0.5 * MOREBITS, (x - 1.0) / (x + 1.0)) };
+    let reduce = x > 0.66;
+    let base = if reduce { FRAC_PI_4 } else { 0.0 };
+    let extra = if reduce { 0.5 * MOREBITS } else { 0.0 };
+    let x = if reduce { (x - 1.0) / (x + 1.0) } else { x };
     let z = x * x;
     let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
     let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
@@ -46,13 +49,23 @@ pub fn angle_of(sin: f64, cos: f64) -> f64 {
     if sin == 0.0 && cos == 0.0 {
         return if cos.is_sign_negative() { PI } else { 0.0 };
     }
+    angle_of_norm(sin, cos)
+}
+
+/// [`angle_of`] for finite `sin` ≥ 0 (a norm) and `cos`, not both zero, without a
+/// branch (selects only), for the vectorized node loops. NaN in, NaN out.
+#[inline(always)]
+pub fn angle_of_norm(sin: f64, cos: f64) -> f64 {
     let a = cos.abs();
-    if sin <= a {
-        let t = atan_unit(sin / a);
-        if cos > 0.0 { t } else { PI - t }
-    } else {
-        let t = atan_unit(a / sin);
+    let swap = sin > a;
+    let (num, den) = if swap { (a, sin) } else { (sin, a) };
+    let t = atan_unit(num / den.max(f64::MIN_POSITIVE));
+    if swap {
         if cos >= 0.0 { FRAC_PI_2 - t } else { FRAC_PI_2 + t }
+    } else if cos > 0.0 {
+        t
+    } else {
+        PI - t
     }
 }
 
@@ -63,28 +76,31 @@ const EXP_Q: [f64; 4] =
 const LN2_HI: f64 = 6.931_457_519_531_25e-1;
 const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
 
-/// e^x, within 2 ulp of `f64::exp`; 0 below −708 (no subnormals), +∞ above 709.7.
-#[inline]
+/// e^x, within 2 ulp of `f64::exp`; 0 below −708 (no subnormals), +∞ above 709.
+/// No branch (the range is clamped and the ends selected), so node loops vectorize.
+#[inline(always)]
 pub fn exp(x: f64) -> f64 {
-    if !(-708.0..=709.0).contains(&x) {
-        return if x.is_nan() {
-            x
-        } else if x < 0.0 {
-            0.0
-        } else {
-            x.exp()
-        };
-    }
-    // round to nearest by the 1.5·2⁵² trick: `f64::round` is a libm call on baseline x86-64
+    // round to nearest by the 1.5·2⁵² trick (`f64::round` is a libm call on baseline
+    // x86-64); the integer k then sits in the low bits of `shifted`
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    let k = (std::f64::consts::LOG2_E * x + SHIFTER) - SHIFTER;
-    let r = x - k * LN2_HI - k * LN2_LO;
+    let clamped = x.clamp(-708.0, 709.0); // NaN stays NaN
+    let shifted = std::f64::consts::LOG2_E * clamped + SHIFTER;
+    let k = shifted - SHIFTER;
+    let r = clamped - k * LN2_HI - k * LN2_LO;
     let rr = r * r;
     let p = r * ((EXP_P[0] * rr + EXP_P[1]) * rr + EXP_P[2]);
     let q = ((EXP_Q[0] * rr + EXP_Q[1]) * rr + EXP_Q[2]) * rr + EXP_Q[3];
     let e = 1.0 + 2.0 * (p / (q - p));
-    // 2^k for k in [−1021, 1023]: the exponent field directly
-    e * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+    // 2^k for k in [−1022, 1023]: k + 1023 into the exponent field, by integer arithmetic
+    let k_bits = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
+    let scaled = e * f64::from_bits(k_bits.wrapping_add(1023) << 52);
+    if x < -708.0 {
+        0.0
+    } else if x > 709.0 {
+        f64::INFINITY
+    } else {
+        scaled
+    }
 }
 
 #[cfg(test)]

@@ -217,6 +217,14 @@ impl Kernel {
 }
 
 impl Kernel {
+    /// Largest sin²θ for which [`Kernel::with_terms`] uses the series (θ ≈ 17.5°).
+    pub const SERIES_MAX_SIN2: f64 = SERIES_MAX_SIN2;
+
+    /// The first `terms` coefficients cₙ of asin(y)/y = Σ cₙ y²ⁿ.
+    pub fn series_coefficients(terms: usize) -> &'static [f64] {
+        &ASIN_SERIES[..terms.min(ASIN_SERIES.len())]
+    }
+
     /// Series terms enough for every point with sin²θ ≤ `x_max`: the first dropped term
     /// of dk/dx, n cₙ xⁿ⁻¹ (the larger of it and k's cₙ xⁿ), is below 1e-17.
     pub fn terms_for(x_max: f64) -> usize {

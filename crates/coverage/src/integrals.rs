@@ -39,6 +39,7 @@ use serde::Serialize;
 use crate::cell::{Boundary, GeodesicCell};
 use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
+use crate::nodes;
 use crate::quadrature::{
     Integrand, MAX_NODES, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
     smoothness_ratio, trusted_arc,
@@ -111,7 +112,7 @@ const T_RATE: usize = 6;
 const MASS_RATE: usize = 9;
 const K2: usize = 10;
 const B: usize = 16;
-const AREA_K: usize = 19;
+use crate::nodes::{ARC_K, AREA_K};
 
 struct AreaIntegrand<'a, F> {
     site: Vec3,
@@ -130,6 +131,9 @@ struct AreaIntegrand<'a, F> {
     trust_tol: Option<f64>,
     /// Terms of the kernel series for this cell ([`Kernel::terms_for`]).
     series_terms: usize,
+    /// Every node of the cell is within the series' range: the chunked, vectorizable
+    /// kernels of [`crate::nodes`] apply.
+    series_kernels: bool,
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
@@ -167,21 +171,11 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         values
     }
 
-    /// The density first for every node, then the kernels and sums.
+    /// The density first for every node, then the kernels and sums (in vectorizable
+    /// chunks on cells under 17.5°, see [`crate::nodes`]).
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
-        let count = us.len().min(MAX_NODES);
-        let (mut phi, mut rate) = ([0.0; MAX_NODES], [0.0; MAX_NODES]);
-        self.density.sample_many(
-            &us[..count],
-            self.ln_scale,
-            self.with_rate,
-            &mut phi[..count],
-            &mut rate[..count],
-        );
-        for i in 0..count {
-            self.accumulate_sampled(&us[i], phi[i] * weights[i], rate[i] * weights[i], acc);
-        }
+        crate::simd::vectorized(AreaNodes { integrand: self, us, weights, acc });
     }
 
     /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the
@@ -206,6 +200,30 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 }
 
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
+    /// [`Integrand::accumulate_nodes`], inlined into [`crate::simd::vectorized`].
+    #[inline(always)]
+    fn accumulate_area(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
+        let count = us.len().min(MAX_NODES);
+        let (mut phi, mut rate) = ([0.0; MAX_NODES], [0.0; MAX_NODES]);
+        self.density.sample_many(
+            &us[..count],
+            self.ln_scale,
+            self.with_rate,
+            &mut phi[..count],
+            &mut rate[..count],
+        );
+        if self.series_kernels {
+            for c in 0..count.div_ceil(nodes::CHUNK) {
+                let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &rate);
+                nodes::accumulate_area(&chunk, &self.site, self.series_terms, acc);
+            }
+            return;
+        }
+        for i in 0..count {
+            self.accumulate_sampled(&us[i], phi[i] * weights[i], rate[i] * weights[i], acc);
+        }
+    }
+
     /// `acc +=` the integrands at `u` with φ·w = `phi` and ∂φ/∂t·w = `rate`.
     #[inline]
     fn accumulate_sampled(&self, u: &Vec3, phi: f64, rate: f64, acc: &mut [f64; AREA_K]) {
@@ -236,9 +254,6 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     }
 }
 
-/// Values per point along the arc shared with neighbour j (unit-sphere length dα).
-const ARC_K: usize = 21;
-
 struct ArcIntegrand<'a, F> {
     site: Vec3,
     neighbour: Vec3,
@@ -248,6 +263,7 @@ struct ArcIntegrand<'a, F> {
     /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
     trust_tol: Option<f64>,
     series_terms: usize,
+    series_kernels: bool,
 }
 
 impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
@@ -259,22 +275,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     /// The density first for every node, then the kernels and sums.
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
-        let count = us.len().min(MAX_NODES);
-        let mut phi = [0.0; MAX_NODES];
-        let mut unused = [0.0; MAX_NODES];
-        self.density.sample_many(
-            &us[..count],
-            self.ln_scale,
-            false,
-            &mut phi[..count],
-            &mut unused[..count],
-        );
-        for i in 0..count {
-            let values = self.values(&us[i], phi[i] * weights[i]);
-            for (a, x) in acc.iter_mut().zip(values) {
-                *a += x;
-            }
-        }
+        crate::simd::vectorized(ArcNodes { integrand: self, us, weights, acc });
     }
 
     fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
@@ -292,6 +293,34 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 }
 
 impl<F: FrozenDensity> ArcIntegrand<'_, F> {
+    /// [`Integrand::accumulate_nodes`], inlined into [`crate::simd::vectorized`].
+    #[inline(always)]
+    fn accumulate_arc(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
+        let count = us.len().min(MAX_NODES);
+        let mut phi = [0.0; MAX_NODES];
+        let mut unused = [0.0; MAX_NODES];
+        self.density.sample_many(
+            &us[..count],
+            self.ln_scale,
+            false,
+            &mut phi[..count],
+            &mut unused[..count],
+        );
+        if self.series_kernels {
+            for c in 0..count.div_ceil(nodes::CHUNK) {
+                let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &unused);
+                nodes::accumulate_arc(&chunk, &self.site, &self.neighbour, self.series_terms, acc);
+            }
+            return;
+        }
+        for i in 0..count {
+            let values = self.values(&us[i], phi[i] * weights[i]);
+            for (a, x) in acc.iter_mut().zip(values) {
+                *a += x;
+            }
+        }
+    }
+
     /// The integrands at `u` for the (scaled, possibly weighted) density value `phi`.
     #[inline]
     fn values(&self, u: &Vec3, phi: f64) -> [f64; ARC_K] {
@@ -324,6 +353,38 @@ impl<F: FrozenDensity> ArcIntegrand<'_, F> {
             hphi * pj.y,
             hphi * pj.z,
         ]
+    }
+}
+
+/// One rule's nodes of the area integrand, for [`crate::simd::vectorized`].
+struct AreaNodes<'a, 'f, F> {
+    integrand: &'a AreaIntegrand<'f, F>,
+    us: &'a [Vec3],
+    weights: &'a [f64],
+    acc: &'a mut [f64; AREA_K],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for AreaNodes<'_, '_, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        self.integrand.accumulate_area(self.us, self.weights, self.acc);
+    }
+}
+
+/// One rule's nodes of an arc integrand, for [`crate::simd::vectorized`].
+struct ArcNodes<'a, 'f, F> {
+    integrand: &'a ArcIntegrand<'f, F>,
+    us: &'a [Vec3],
+    weights: &'a [f64],
+    acc: &'a mut [f64; ARC_K],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for ArcNodes<'_, '_, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        self.integrand.accumulate_arc(self.us, self.weights, self.acc);
     }
 }
 
@@ -377,6 +438,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
     let site = *cell.site();
     let (ln_scale, features) = density.scale_and_features(cell);
     let size = cell.security_angle().max(1e-12);
+    // every point of the cell is within `size` of the site
+    let sin2_max = size.min(FRAC_PI_2).sin().powi(2);
     let mut f = AreaIntegrand {
         site,
         density,
@@ -387,7 +450,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
         with_rate: what >= Derivatives::Time,
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
-        series_terms: Kernel::terms_for(size.min(FRAC_PI_2).sin().powi(2)),
+        series_terms: Kernel::terms_for(sin2_max),
+        series_kernels: sin2_max < Kernel::SERIES_MAX_SIN2,
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
@@ -436,6 +500,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
                 features: &features,
                 trust_tol: f.trust_tol,
                 series_terms: f.series_terms,
+                series_kernels: f.series_kernels,
             };
             let mut sum = [0.0; ARC_K];
             for arc in arcs.iter().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {

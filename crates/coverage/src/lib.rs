@@ -10,6 +10,8 @@
 //! * [`density`]: φ(q, t) and ∂φ/∂t: Gaussian hot spots (eqs 28–29), floor, uniform.
 //! * [`quadrature`]: cubature on spherical triangles and arcs (a-priori or adaptive).
 //! * [`fastmath`]: atan2 and exp for the quadrature's inner loop.
+//! * `nodes`: the integrands per chunk of nodes, vectorizable, for cells under 17.5°.
+//! * `simd`: runtime dispatch of those loops to AVX2.
 //! * [`integrals`]: σ_i, m_i, c_i, ∂c_i/∂t, ∂c_i/∂p_i, ∂c_i/∂p_j (eqs 11–26).
 //! * [`laws`]: Lloyd, TVD-D0/D1/Dn/C, tangent TVD-D1, normal term, eq 17.
 //! * [`swarm`]: the whole swarm at once, parallel, for the simulator.
@@ -34,8 +36,10 @@ mod grid;
 pub mod integrals;
 pub mod laws;
 pub mod metrics;
+mod nodes;
 pub mod quadrature;
 pub mod report;
+mod simd;
 pub mod swarm;
 #[cfg(test)]
 mod testing;

@@ -517,23 +517,30 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         f.accumulate_nodes(&us, &weights, &mut acc);
         return acc;
     }
-    let mut kronrod = [0.0; K];
-    let mut gauss = [0.0; K];
+    // The Kronrod nodes in one batch, then the Gauss subset in another (3 of 7 or 7 of
+    // 15 nodes again: cheaper than evaluating one node at a time).
     let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
-    for &(x, wk, wg) in rule {
+    let (mut us, mut wk, mut wg) = ([Vec3::zeros(); 15], [0.0; 15], [0.0; 15]);
+    let (mut gauss_us, mut count, mut gauss_count) = ([Vec3::zeros(); 8], 0, 0);
+    for &(x, w_kronrod, w_gauss) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
             let (u, jac) = chord.node(mid, half, s);
-            let v = f.eval(&u);
-            axpy(&mut kronrod, wk * jac, &v);
-            if wg != 0.0 {
-                axpy(&mut gauss, wg * jac, &v);
+            (us[count], wk[count]) = (u, w_kronrod * jac);
+            count += 1;
+            if w_gauss != 0.0 {
+                (gauss_us[gauss_count], wg[gauss_count]) = (u, w_gauss * jac);
+                gauss_count += 1;
             }
         }
     }
+    let mut kronrod = [0.0; K];
+    f.accumulate_nodes(&us[..count], &wk[..count], &mut kronrod);
     if depth == 0 {
         return kronrod;
     }
+    let mut gauss = [0.0; K];
+    f.accumulate_nodes(&gauss_us[..gauss_count], &wg[..gauss_count], &mut gauss);
     let mut diff = kronrod;
     axpy(&mut diff, -1.0, &gauss);
     if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {

@@ -1,0 +1,250 @@
+//! The per-node integrands of [`crate::integrals`] for cells smaller than 17.5° (every
+//! cell of N ≳ 30), laid out as structure-of-arrays chunks so that the loops have no
+//! branch and vectorize.
+//!
+//! On such a cell every node has sin²θ < [`Kernel::SERIES_MAX_SIN2`], so the kernels
+//! are the series of [`Kernel::with_terms`] (no atan, no division): k = Σ cₙ xⁿ with
+//! x = ‖v‖², θ = ‖v‖k, h = s k, dk/ds = −2s dk/dx, dh/ds = k + s dk/ds. The values and
+//! the order of the sums are fixed, so results do not depend on the vector width.
+
+// Lane loops index several structure-of-arrays columns in step.
+#![allow(clippy::needless_range_loop)]
+
+use crate::geometry::{Kernel, Vec3};
+
+/// Nodes per chunk: two AVX2 vectors, four SSE2 ones.
+pub(crate) const CHUNK: usize = 8;
+
+/// Σ of one chunk in a fixed order (a tree, as a vector unit would add it).
+#[inline(always)]
+fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
+    let b = [a[0] + a[4], a[1] + a[5], a[2] + a[6], a[3] + a[7]];
+    (b[0] + b[2]) + (b[1] + b[3])
+}
+
+/// One chunk of nodes: u (unit), and the weighted density φ·w and ∂φ/∂t·w; lanes past
+/// the chunk's length are zero (their weight is zero, so they add nothing).
+#[derive(Debug, Default)]
+pub(crate) struct Chunk {
+    x: [f64; CHUNK],
+    y: [f64; CHUNK],
+    z: [f64; CHUNK],
+    phi: [f64; CHUNK],
+    rate: [f64; CHUNK],
+}
+
+impl Chunk {
+    /// Chunk `c` of the nodes `us`, with φ·w and ∂φ/∂t·w from `phi`, `rate` and `weights`.
+    #[inline(always)]
+    pub fn load(c: usize, us: &[Vec3], weights: &[f64], phi: &[f64], rate: &[f64]) -> Self {
+        let mut chunk = Chunk::default();
+        let from = c * CHUNK;
+        let to = (from + CHUNK).min(us.len()).min(weights.len()).min(phi.len()).min(rate.len());
+        for (i, k) in (from..to).enumerate() {
+            (chunk.x[i], chunk.y[i], chunk.z[i]) = (us[k].x, us[k].y, us[k].z);
+            chunk.phi[i] = phi[k] * weights[k];
+            chunk.rate[i] = rate[k] * weights[k];
+        }
+        chunk
+    }
+
+    /// s = u·site, v = u − s·site and the series kernels k, dk/dx at x = ‖v‖².
+    #[inline(always)]
+    fn kernels(&self, site: &Vec3, terms: usize) -> Kernels {
+        let mut out = Kernels::default();
+        for i in 0..CHUNK {
+            let s = self.x[i] * site.x + self.y[i] * site.y + self.z[i] * site.z;
+            out.s[i] = s;
+            out.vx[i] = self.x[i] - site.x * s;
+            out.vy[i] = self.y[i] - site.y * s;
+            out.vz[i] = self.z[i] - site.z * s;
+            out.x2[i] = out.vx[i] * out.vx[i] + out.vy[i] * out.vy[i] + out.vz[i] * out.vz[i];
+        }
+        let coeffs = Kernel::series_coefficients(terms);
+        for (n, &c) in coeffs.iter().enumerate().rev() {
+            for i in 0..CHUNK {
+                out.k[i] = out.k[i] * out.x2[i] + c;
+            }
+            if n > 0 {
+                let cn = c * n as f64;
+                for i in 0..CHUNK {
+                    out.dk_dx[i] = out.dk_dx[i] * out.x2[i] + cn;
+                }
+            }
+        }
+        out
+    }
+}
+
+#[derive(Debug, Default)]
+struct Kernels {
+    s: [f64; CHUNK],
+    vx: [f64; CHUNK],
+    vy: [f64; CHUNK],
+    vz: [f64; CHUNK],
+    x2: [f64; CHUNK],
+    k: [f64; CHUNK],
+    dk_dx: [f64; CHUNK],
+}
+
+/// Columns of [`crate::integrals`]' area integrand (see its index constants).
+pub(crate) const AREA_K: usize = 19;
+
+/// `acc +=` the area integrand summed over one chunk: φ, hφ, kφv (T), θ²φ, k∂φ/∂t v,
+/// h∂φ/∂t, k'φ vvᵀ (6, symmetric), h'φ v — the order of `integrals`' constants.
+#[inline(always)]
+pub(crate) fn accumulate_area(chunk: &Chunk, site: &Vec3, terms: usize, acc: &mut [f64; AREA_K]) {
+    let kern = chunk.kernels(site, terms);
+    let mut cols = [[0.0; CHUNK]; AREA_K];
+    for i in 0..CHUNK {
+        let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
+        let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
+        let theta = kern.x2[i].sqrt() * k;
+        let dk = -2.0 * s * kern.dk_dx[i];
+        let h = s * k;
+        let dh = k + s * dk;
+        let (kphi, krate, dkphi, dhphi) = (k * phi, k * rate, dk * phi, dh * phi);
+        cols[0][i] = phi;
+        cols[1][i] = h * phi;
+        cols[2][i] = kphi * vx;
+        cols[3][i] = kphi * vy;
+        cols[4][i] = kphi * vz;
+        cols[5][i] = theta * theta * phi;
+        cols[6][i] = krate * vx;
+        cols[7][i] = krate * vy;
+        cols[8][i] = krate * vz;
+        cols[9][i] = h * rate;
+        cols[10][i] = dkphi * (vx * vx);
+        cols[11][i] = dkphi * (vx * vy);
+        cols[12][i] = dkphi * (vx * vz);
+        cols[13][i] = dkphi * (vy * vy);
+        cols[14][i] = dkphi * (vy * vz);
+        cols[15][i] = dkphi * (vz * vz);
+        cols[16][i] = dhphi * vx;
+        cols[17][i] = dhphi * vy;
+        cols[18][i] = dhphi * vz;
+    }
+    for (a, col) in acc.iter_mut().zip(&cols) {
+        *a += sum_chunk(col);
+    }
+}
+
+/// Columns of the arc integrand shared with a neighbour j.
+pub(crate) const ARC_K: usize = 21;
+
+/// `acc +=` the arc integrand summed over one chunk, with P_j u the tangent part at the
+/// neighbour's unit vector: kφ vvᵀ (6), hφ v, kφ v (P_j u)ᵀ (9, row-major), hφ P_j u.
+#[inline(always)]
+pub(crate) fn accumulate_arc(
+    chunk: &Chunk,
+    site: &Vec3,
+    neighbour: &Vec3,
+    terms: usize,
+    acc: &mut [f64; ARC_K],
+) {
+    let kern = chunk.kernels(site, terms);
+    let n = neighbour;
+    let mut cols = [[0.0; CHUNK]; ARC_K];
+    for i in 0..CHUNK {
+        let (ux, uy, uz) = (chunk.x[i], chunk.y[i], chunk.z[i]);
+        let along = ux * n.x + uy * n.y + uz * n.z;
+        let (px, py, pz) = (ux - n.x * along, uy - n.y * along, uz - n.z * along);
+        let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
+        let kphi = kern.k[i] * chunk.phi[i];
+        let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
+        cols[0][i] = kphi * (vx * vx);
+        cols[1][i] = kphi * (vx * vy);
+        cols[2][i] = kphi * (vx * vz);
+        cols[3][i] = kphi * (vy * vy);
+        cols[4][i] = kphi * (vy * vz);
+        cols[5][i] = kphi * (vz * vz);
+        cols[6][i] = hphi * vx;
+        cols[7][i] = hphi * vy;
+        cols[8][i] = hphi * vz;
+        cols[9][i] = kphi * vx * px;
+        cols[10][i] = kphi * vx * py;
+        cols[11][i] = kphi * vx * pz;
+        cols[12][i] = kphi * vy * px;
+        cols[13][i] = kphi * vy * py;
+        cols[14][i] = kphi * vy * pz;
+        cols[15][i] = kphi * vz * px;
+        cols[16][i] = kphi * vz * py;
+        cols[17][i] = kphi * vz * pz;
+        cols[18][i] = hphi * px;
+        cols[19][i] = hphi * py;
+        cols[20][i] = hphi * pz;
+    }
+    for (a, col) in acc.iter_mut().zip(&cols) {
+        *a += sum_chunk(col);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::{Density, DensityField, FrozenDensity, FrozenField, Hotspot};
+    use crate::geometry::Spherical;
+    use crate::simd::{NodeWork, vectorized};
+
+    /// Density, area and arc integrands of one rule's worth of nodes.
+    struct Work<'a> {
+        density: &'a FrozenField,
+        site: Vec3,
+        neighbour: Vec3,
+        us: &'a [Vec3],
+        weights: &'a [f64],
+    }
+
+    impl NodeWork for Work<'_> {
+        type Output = (Vec<u64>, Vec<u64>);
+        #[inline(always)]
+        fn run(self) -> (Vec<u64>, Vec<u64>) {
+            let n = self.us.len();
+            let (mut phi, mut rate) = ([0.0; 16], [0.0; 16]);
+            self.density.sample_many(self.us, 0.3, true, &mut phi[..n], &mut rate[..n]);
+            let (mut area, mut arc) = ([0.0; AREA_K], [0.0; ARC_K]);
+            for c in 0..n.div_ceil(CHUNK) {
+                let chunk = Chunk::load(c, self.us, self.weights, &phi, &rate);
+                accumulate_area(&chunk, &self.site, 6, &mut area);
+                accumulate_arc(&chunk, &self.site, &self.neighbour, 6, &mut arc);
+            }
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let sampled: Vec<f64> = phi.iter().chain(&rate).copied().collect();
+            (bits(&sampled), bits(&area.iter().chain(&arc).copied().collect::<Vec<_>>()))
+        }
+    }
+
+    #[test]
+    fn the_vectorized_build_gives_the_same_bits() {
+        let field = DensityField {
+            floor: 0.05,
+            hotspots: vec![
+                Hotspot {
+                    polar_rate: 0.02,
+                    azimuth_rate: -0.3,
+                    a: 0.5,
+                    f: 0.2,
+                    ..Hotspot::fixed(Spherical { polar: 0.7, azimuth: -0.8 }, 2.2, 10.0)
+                },
+                Hotspot::fixed(Spherical { polar: 0.2, azimuth: 2.0 }, 0.3, 4.0),
+            ],
+        };
+        let density = field.freeze(8.0, 1.3);
+        let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
+        let site = Spherical { polar: 0.5, azimuth: 0.4 }.unit();
+        let neighbour = Spherical { polar: 0.55, azimuth: 0.45 }.unit();
+        for n in [1, 5, 7, 8, 13, 16] {
+            let us: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.2;
+                    (site + d).normalize()
+                })
+                .collect();
+            let weights: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let work = || Work { density: &density, site, neighbour, us: &us, weights: &weights };
+            let (plain, fast) = (work().run(), vectorized(work()));
+            assert_eq!(plain, fast, "{n} nodes: the AVX2 build differs from the baseline");
+            assert!(plain.1.iter().any(|&b| f64::from_bits(b) != 0.0));
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! Runtime dispatch of the node loops to AVX2.
+//!
+//! The loops of [`crate::nodes`] and of the density's `sample_many` are written
+//! branch-free over fixed chunks so that the compiler vectorizes them. The baseline
+//! x86-64 target only has SSE2 (two lanes); when the CPU has AVX2 (four lanes) the same
+//! code, compiled a second time with that feature enabled, is run instead. Rust never
+//! contracts a·b + c into an FMA on its own and the sums have a fixed order, so both
+//! versions give the same bits.
+
+/// A piece of node work to compile twice. `run` must be `#[inline(always)]`, so that it
+/// (and everything it inlines) is compiled inside [`vectorized`]'s AVX2 function.
+pub(crate) trait NodeWork {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `work`, compiled for AVX2 when this CPU has it.
+#[inline(always)]
+pub(crate) fn vectorized<W: NodeWork>(work: W) -> W::Output {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: `with_avx2` only requires AVX2, which the CPU was just found to have.
+        #[allow(unsafe_code)]
+        return unsafe { with_avx2(work) };
+    }
+    work.run()
+}
+
+/// `work.run()` with AVX2 enabled for everything inlined into it.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn with_avx2<W: NodeWork>(work: W) -> W::Output {
+    work.run()
+}
