@@ -67,6 +67,9 @@ pub struct GeodesicCell {
     spare: ClipSpare,
 }
 
+/// Initial capacity of a cell's vertex and neighbour lists.
+const CAPACITY: usize = 12;
+
 /// Scratch buffers of [`GeodesicCell::clip`]; not part of the cell's value.
 #[derive(Default)]
 struct ClipSpare(Vec<Vec3>, Vec<Boundary>, Vec<Vec3>);
@@ -145,15 +148,25 @@ impl GeodesicCell {
 
     /// The whole upper hemisphere as the cell of `site` (no neighbours yet).
     pub(crate) fn hemisphere(agent: u32, site: Vec3) -> Self {
-        let vertices = vec![Vec3::x(), Vec3::y(), -Vec3::x(), -Vec3::y()];
+        // room for the usual 5–8 sides and a few more, so that clipping rarely reallocates
+        let mut vertices = Vec::with_capacity(CAPACITY);
+        vertices.extend([Vec3::x(), Vec3::y(), -Vec3::x(), -Vec3::y()]);
+        let mut boundaries = Vec::with_capacity(CAPACITY);
+        boundaries.extend([Boundary::Equator; 4]);
+        let mut normals = Vec::with_capacity(CAPACITY);
+        normals.extend([Vec3::z(); 4]);
         GeodesicCell {
             agent,
             site,
             vertices,
-            boundaries: vec![Boundary::Equator; 4],
-            normals: vec![Vec3::z(); 4],
-            neighbours: Vec::new(),
-            spare: ClipSpare::default(),
+            boundaries,
+            normals,
+            neighbours: Vec::with_capacity(CAPACITY),
+            spare: ClipSpare(
+                Vec::with_capacity(CAPACITY),
+                Vec::with_capacity(CAPACITY),
+                Vec::with_capacity(CAPACITY),
+            ),
         }
     }
 

@@ -318,7 +318,8 @@ impl FrozenDensity for FrozenField {
         value[0]
     }
 
-    #[inline]
+    // always: it must be compiled inside `crate::simd::vectorized`'s AVX2 function
+    #[inline(always)]
     fn sample_many(
         &self,
         us: &[Vec3],

@@ -126,6 +126,8 @@ struct AreaIntegrand<'a, F> {
     features: &'a [DensityFeature],
     /// Whether ∂φ/∂t is needed (TVD laws); Lloyd skips it.
     with_rate: bool,
+    /// The parts of the integrand the law needs (the chunked path skips the others).
+    parts: nodes::AreaParts,
     /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
     /// below 1e-11) always uses the pair and its error estimate.
     trust_tol: Option<f64>,
@@ -215,7 +217,7 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
         if self.series_kernels {
             for c in 0..count.div_ceil(nodes::CHUNK) {
                 let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &rate);
-                nodes::accumulate_area(&chunk, &self.site, self.series_terms, acc);
+                nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
             }
             return;
         }
@@ -448,6 +450,10 @@ pub fn integrate_frozen<F: FrozenDensity>(
         offset: Vec3::zeros(),
         features: &features,
         with_rate: what >= Derivatives::Time,
+        parts: nodes::AreaParts {
+            rate: what >= Derivatives::Time,
+            jacobian: what == Derivatives::Full,
+        },
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
         series_terms: Kernel::terms_for(sin2_max),
@@ -489,8 +495,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         dc_dp_self = (-site * t_hat.transpose() + sym_matrix(&acc[K2..K2 + 6])
             - (delta / r) * vec_at(&acc, B).transpose())
             / m_hat;
-        let arcs: Vec<_> = cell.arcs().collect();
-        let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / arcs.len().max(1) as f64;
+        let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / cell.arcs().len().max(1) as f64;
         for nb in cell.neighbours() {
             let g = ArcIntegrand {
                 site,
@@ -503,7 +508,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
                 series_kernels: f.series_kernels,
             };
             let mut sum = [0.0; ARC_K];
-            for arc in arcs.iter().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
+            for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
                 let v =
                     integrate_arc(&arc.start, &arc.end, &g, arc_budget * nb.chord, cfg.max_depth);
                 for (a, x) in sum.iter_mut().zip(v) {

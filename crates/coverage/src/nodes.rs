@@ -90,11 +90,30 @@ struct Kernels {
 /// Columns of [`crate::integrals`]' area integrand (see its index constants).
 pub(crate) const AREA_K: usize = 19;
 
+/// Which optional parts of the area integrand a law needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct AreaParts {
+    /// k∂φ/∂t v and h∂φ/∂t (∂c/∂t: TVD laws).
+    pub rate: bool,
+    /// k'φ vvᵀ and h'φ v (∂c/∂p: TVD-D1, Dn, C).
+    pub jacobian: bool,
+}
+
 /// `acc +=` the area integrand summed over one chunk: φ, hφ, kφv (T), θ²φ, k∂φ/∂t v,
-/// h∂φ/∂t, k'φ vvᵀ (6, symmetric), h'φ v — the order of `integrals`' constants.
+/// h∂φ/∂t, k'φ vvᵀ (6, symmetric), h'φ v — the order of `integrals`' constants. Parts
+/// not in `parts` are left as they are.
 #[inline(always)]
-pub(crate) fn accumulate_area(chunk: &Chunk, site: &Vec3, terms: usize, acc: &mut [f64; AREA_K]) {
+pub(crate) fn accumulate_area(
+    chunk: &Chunk,
+    site: &Vec3,
+    terms: usize,
+    parts: AreaParts,
+    acc: &mut [f64; AREA_K],
+) {
     let kern = chunk.kernels(site, terms);
+    if !parts.jacobian {
+        return accumulate_area_without_jacobian(chunk, &kern, parts.rate, acc);
+    }
     let mut cols = [[0.0; CHUNK]; AREA_K];
     for i in 0..CHUNK {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
@@ -125,6 +144,39 @@ pub(crate) fn accumulate_area(chunk: &Chunk, site: &Vec3, terms: usize, acc: &mu
         cols[18][i] = dhphi * vz;
     }
     for (a, col) in acc.iter_mut().zip(&cols) {
+        *a += sum_chunk(col);
+    }
+}
+
+/// [`accumulate_area`] for Lloyd and TVD-D0: the first 6 columns, and the rate's 4
+/// when `rate` (10 or 6 sums of the 19).
+#[inline(always)]
+fn accumulate_area_without_jacobian(
+    chunk: &Chunk,
+    kern: &Kernels,
+    rate: bool,
+    acc: &mut [f64; AREA_K],
+) {
+    let mut cols = [[0.0; CHUNK]; 10];
+    for i in 0..CHUNK {
+        let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
+        let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
+        let theta = kern.x2[i].sqrt() * k;
+        let h = s * k;
+        let (kphi, krate) = (k * phi, k * rate);
+        cols[0][i] = phi;
+        cols[1][i] = h * phi;
+        cols[2][i] = kphi * vx;
+        cols[3][i] = kphi * vy;
+        cols[4][i] = kphi * vz;
+        cols[5][i] = theta * theta * phi;
+        cols[6][i] = krate * vx;
+        cols[7][i] = krate * vy;
+        cols[8][i] = krate * vz;
+        cols[9][i] = h * rate;
+    }
+    let used = if rate { 10 } else { 6 };
+    for (a, col) in acc.iter_mut().zip(&cols).take(used) {
         *a += sum_chunk(col);
     }
 }
@@ -202,12 +254,21 @@ mod tests {
             let n = self.us.len();
             let (mut phi, mut rate) = ([0.0; 16], [0.0; 16]);
             self.density.sample_many(self.us, 0.3, true, &mut phi[..n], &mut rate[..n]);
-            let (mut area, mut arc) = ([0.0; AREA_K], [0.0; ARC_K]);
+            let (mut area, mut arc, mut light) = ([0.0; AREA_K], [0.0; ARC_K], [0.0; AREA_K]);
             for c in 0..n.div_ceil(CHUNK) {
                 let chunk = Chunk::load(c, self.us, self.weights, &phi, &rate);
-                accumulate_area(&chunk, &self.site, 6, &mut area);
+                accumulate_area(
+                    &chunk,
+                    &self.site,
+                    6,
+                    AreaParts { rate: true, jacobian: true },
+                    &mut area,
+                );
                 accumulate_arc(&chunk, &self.site, &self.neighbour, 6, &mut arc);
+                let d0 = AreaParts { rate: true, jacobian: false };
+                accumulate_area(&chunk, &self.site, 6, d0, &mut light);
             }
+            assert_eq!(light[..10], area[..10], "the TVD-D0 path sums the same columns");
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             let sampled: Vec<f64> = phi.iter().chain(&rate).copied().collect();
             (bits(&sampled), bits(&area.iter().chain(&arc).copied().collect::<Vec<_>>()))

@@ -130,7 +130,8 @@ fn estimated_error(diff: f64, size: f64) -> f64 {
     if size <= 0.0 || !size.is_finite() {
         return diff;
     }
-    size * (4.0 * diff / size).powf(1.5).min(1.0)
+    let x = 4.0 * diff / size;
+    size * (x * x.sqrt()).min(1.0) // x^1.5 without powf
 }
 
 /// Gauss–Kronrod 3/7 on [−1, 1], for short arcs.
@@ -386,9 +387,15 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
     max_regions: usize,
 ) -> ([f64; K], usize) {
     let mut evaluated = regions.len();
-    let errors: Vec<f64> = regions.iter().map(|r| r.error(f)).collect();
-    let mut total_err: f64 = errors.iter().filter(|e| e.is_finite()).sum();
-    let mut forced = errors.iter().filter(|e| e.is_infinite()).count();
+    let (mut total_err, mut forced) = (0.0, 0usize);
+    for r in &regions {
+        let e = r.error(f);
+        if e.is_finite() {
+            total_err += e;
+        } else {
+            forced += 1;
+        }
+    }
     let sum_values = |regions: &[Region<K>], alive: &[bool]| {
         let mut acc = [0.0; K];
         for (r, _) in regions.iter().zip(alive).filter(|(_, a)| **a) {
@@ -397,11 +404,14 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         acc
     };
     if forced == 0 && total_err <= tol {
-        let alive = vec![true; regions.len()];
-        return (sum_values(&regions, &alive), evaluated);
+        let mut acc = [0.0; K];
+        for r in &regions {
+            axpy(&mut acc, 1.0, &r.high);
+        }
+        return (acc, evaluated);
     }
     let mut heap: std::collections::BinaryHeap<ByError> =
-        errors.iter().enumerate().map(|(i, &e)| ByError(e, i)).collect();
+        regions.iter().enumerate().map(|(i, r)| ByError(r.error(f), i)).collect();
     let mut alive = vec![true; regions.len()];
     // Forced splits are bounded by geometry (and max_depth); `max_regions` caps the
     // splits driven by the error estimate.
