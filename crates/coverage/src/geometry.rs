@@ -159,8 +159,10 @@ pub fn theta_over_sin(theta: f64) -> f64 {
 /// * `dh = dh/ds = k + s·dk` (→ 2/3),
 ///
 /// which are the two coefficients of eq 24 (times r): both numerators vanish like θ³,
-/// so `dk` is evaluated by its series near θ = 0.
+/// so `dk` is evaluated by its series near θ = 0. The quadrature evaluates them a chunk
+/// of nodes at a time (`crate::nodes`); this scalar form is their reference in tests.
 #[derive(Debug, Clone, Copy)]
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) struct Kernel {
     pub theta: f64,
     pub k: f64,
@@ -180,6 +182,7 @@ impl Kernel {
     /// [`Kernel::new`] where sin²θ ≤ x_max is known, with the series cut to
     /// [`Kernel::terms_for`]`(x_max)` terms (a small cell needs 5 instead of 15).
     #[inline]
+    #[cfg(test)]
     pub fn with_terms(cos: f64, sin: f64, terms: usize) -> Self {
         let x = sin * sin;
         if cos > 0.0 && x < SERIES_MAX_SIN2 {
@@ -200,6 +203,7 @@ impl Kernel {
     /// θ < 17.5°: k = asin(y)/y = Σ cₙ xⁿ with y = sin θ, x = y², and
     /// dk/ds = −2s dk/dx — no transcendental call, no cancellation (cells of N ≳ 30).
     #[inline]
+    #[cfg(test)]
     fn series(cos: f64, sin: f64, x: f64, terms: usize) -> Self {
         let mut k = 0.0;
         let mut dk_dx = 0.0;

@@ -38,7 +38,7 @@ use serde::Serialize;
 
 use crate::cell::{Boundary, GeodesicCell};
 use crate::density::{Density, DensityFeature, FrozenDensity};
-use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3, tangent_part};
+use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Integrand, MAX_NODES, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
@@ -152,11 +152,6 @@ fn near_unresolved(features: &[DensityFeature], points: &[Vec3], size: f64) -> b
     })
 }
 
-#[inline]
-fn sym_outer(v: &Vec3) -> [f64; 6] {
-    [v.x * v.x, v.x * v.y, v.x * v.z, v.y * v.y, v.y * v.z, v.z * v.z]
-}
-
 fn sym_matrix(s: &[f64]) -> Mat3 {
     Mat3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5])
 }
@@ -214,45 +209,10 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
             &mut phi[..count],
             &mut rate[..count],
         );
-        if self.series_kernels {
-            for c in 0..count.div_ceil(nodes::CHUNK) {
-                let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &rate);
-                nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
-            }
-            return;
+        for c in 0..count.div_ceil(nodes::CHUNK) {
+            let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &rate);
+            nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
         }
-        for i in 0..count {
-            self.accumulate_sampled(&us[i], phi[i] * weights[i], rate[i] * weights[i], acc);
-        }
-    }
-
-    /// `acc +=` the integrands at `u` with φ·w = `phi` and ∂φ/∂t·w = `rate`.
-    #[inline]
-    fn accumulate_sampled(&self, u: &Vec3, phi: f64, rate: f64, acc: &mut [f64; AREA_K]) {
-        let s = u.dot(&self.site);
-        let v = u - self.site * s;
-        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
-        let kphi = kern.k * phi;
-        let krate = kern.k * rate;
-        let dk = kern.dk * phi;
-        let dh = kern.dh * phi;
-        let o = sym_outer(&v);
-        acc[PLAIN] += phi;
-        acc[MASS] += kern.h * phi;
-        acc[T] += kphi * v.x;
-        acc[T + 1] += kphi * v.y;
-        acc[T + 2] += kphi * v.z;
-        acc[COST] += kern.theta * kern.theta * phi;
-        acc[T_RATE] += krate * v.x;
-        acc[T_RATE + 1] += krate * v.y;
-        acc[T_RATE + 2] += krate * v.z;
-        acc[MASS_RATE] += kern.h * rate;
-        for (a, x) in acc[K2..K2 + 6].iter_mut().zip(o) {
-            *a += dk * x;
-        }
-        acc[B] += dh * v.x;
-        acc[B + 1] += dh * v.y;
-        acc[B + 2] += dh * v.z;
     }
 }
 
@@ -271,7 +231,9 @@ struct ArcIntegrand<'a, F> {
 impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     #[inline]
     fn eval(&self, u: &Vec3) -> [f64; ARC_K] {
-        self.values(u, self.density.value(u, self.ln_scale))
+        let mut values = [0.0; ARC_K];
+        self.accumulate_nodes(std::slice::from_ref(u), &[1.0], &mut values);
+        values
     }
 
     /// The density first for every node, then the kernels and sums.
@@ -308,53 +270,12 @@ impl<F: FrozenDensity> ArcIntegrand<'_, F> {
             &mut phi[..count],
             &mut unused[..count],
         );
-        if self.series_kernels {
-            for c in 0..count.div_ceil(nodes::CHUNK) {
-                let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &unused);
-                nodes::accumulate_arc(&chunk, &self.site, &self.neighbour, self.series_terms, acc);
-            }
-            return;
+        let exact = !self.series_kernels;
+        for c in 0..count.div_ceil(nodes::CHUNK) {
+            let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &unused);
+            let (site, neighbour, terms) = (&self.site, &self.neighbour, self.series_terms);
+            nodes::accumulate_arc(&chunk, site, neighbour, terms, exact, acc);
         }
-        for i in 0..count {
-            let values = self.values(&us[i], phi[i] * weights[i]);
-            for (a, x) in acc.iter_mut().zip(values) {
-                *a += x;
-            }
-        }
-    }
-
-    /// The integrands at `u` for the (scaled, possibly weighted) density value `phi`.
-    #[inline]
-    fn values(&self, u: &Vec3, phi: f64) -> [f64; ARC_K] {
-        let s = u.dot(&self.site);
-        let v = u - self.site * s;
-        let kern = Kernel::with_terms(s, v.norm(), self.series_terms);
-        let pj = tangent_part(&self.neighbour, u);
-        let (kphi, hphi) = (kern.k * phi, kern.h * phi);
-        let o = sym_outer(&v);
-        [
-            kphi * o[0],
-            kphi * o[1],
-            kphi * o[2],
-            kphi * o[3],
-            kphi * o[4],
-            kphi * o[5],
-            hphi * v.x,
-            hphi * v.y,
-            hphi * v.z,
-            kphi * v.x * pj.x,
-            kphi * v.x * pj.y,
-            kphi * v.x * pj.z,
-            kphi * v.y * pj.x,
-            kphi * v.y * pj.y,
-            kphi * v.y * pj.z,
-            kphi * v.z * pj.x,
-            kphi * v.z * pj.y,
-            kphi * v.z * pj.z,
-            hphi * pj.x,
-            hphi * pj.y,
-            hphi * pj.z,
-        ]
     }
 }
 
@@ -453,6 +374,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         parts: nodes::AreaParts {
             rate: what >= Derivatives::Time,
             jacobian: what == Derivatives::Full,
+            exact: sin2_max >= Kernel::SERIES_MAX_SIN2,
         },
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),

@@ -1,11 +1,12 @@
-//! The per-node integrands of [`crate::integrals`] for cells smaller than 17.5° (every
-//! cell of N ≳ 30), laid out as structure-of-arrays chunks so that the loops have no
-//! branch and vectorize.
+//! The per-node integrands of [`crate::integrals`], laid out as structure-of-arrays
+//! chunks so that the loops have no branch and vectorize.
 //!
-//! On such a cell every node has sin²θ < [`Kernel::SERIES_MAX_SIN2`], so the kernels
-//! are the series of [`Kernel::with_terms`] (no atan, no division): k = Σ cₙ xⁿ with
-//! x = ‖v‖², θ = ‖v‖k, h = s k, dk/ds = −2s dk/dx, dh/ds = k + s dk/ds. The values and
-//! the order of the sums are fixed, so results do not depend on the vector width.
+//! The kernels are those of [`Kernel::with_terms`]: on a cell under 17.5° (every cell of
+//! N ≳ 30) every node has sin²θ < [`Kernel::SERIES_MAX_SIN2`] and the series alone is
+//! used (no atan, no division): k = Σ cₙ xⁿ with x = ‖v‖², θ = ‖v‖k, dk/ds = −2s dk/dx.
+//! On larger cells the closed forms are computed too and picked per lane. h = s k and
+//! dh/ds = k + s dk/ds. The values and the order of the sums are fixed, so results do not
+//! depend on the vector width.
 
 // Lane loops index several structure-of-arrays columns in step.
 #![allow(clippy::needless_range_loop)]
@@ -48,28 +49,57 @@ impl Chunk {
         chunk
     }
 
-    /// s = u·site, v = u − s·site and the series kernels k, dk/dx at x = ‖v‖².
+    /// s = u·site, v = u − s·site and the kernels θ, k, dk/ds (see [`Kernel`]): by the
+    /// series with `terms` terms, and, when `exact`, by atan and division for every lane
+    /// outside the series' range (selected per lane, as [`Kernel::with_terms`] does).
     #[inline(always)]
-    fn kernels(&self, site: &Vec3, terms: usize) -> Kernels {
+    fn kernels(&self, site: &Vec3, terms: usize, exact: bool) -> Kernels {
         let mut out = Kernels::default();
+        let mut x2 = [0.0; CHUNK];
         for i in 0..CHUNK {
             let s = self.x[i] * site.x + self.y[i] * site.y + self.z[i] * site.z;
             out.s[i] = s;
             out.vx[i] = self.x[i] - site.x * s;
             out.vy[i] = self.y[i] - site.y * s;
             out.vz[i] = self.z[i] - site.z * s;
-            out.x2[i] = out.vx[i] * out.vx[i] + out.vy[i] * out.vy[i] + out.vz[i] * out.vz[i];
+            x2[i] = out.vx[i] * out.vx[i] + out.vy[i] * out.vy[i] + out.vz[i] * out.vz[i];
         }
+        let mut dk_dx = [0.0; CHUNK];
         let coeffs = Kernel::series_coefficients(terms);
         for (n, &c) in coeffs.iter().enumerate().rev() {
             for i in 0..CHUNK {
-                out.k[i] = out.k[i] * out.x2[i] + c;
+                out.k[i] = out.k[i] * x2[i] + c;
             }
             if n > 0 {
                 let cn = c * n as f64;
                 for i in 0..CHUNK {
-                    out.dk_dx[i] = out.dk_dx[i] * out.x2[i] + cn;
+                    dk_dx[i] = dk_dx[i] * x2[i] + cn;
                 }
+            }
+        }
+        for i in 0..CHUNK {
+            out.theta[i] = x2[i].sqrt() * out.k[i];
+            out.dk[i] = -2.0 * out.s[i] * dk_dx[i];
+        }
+        if exact {
+            for i in 0..CHUNK {
+                let (sin, cos) = (x2[i].sqrt(), out.s[i]);
+                let theta = crate::fastmath::angle_of_norm(sin, cos);
+                let t2 = theta * theta;
+                let k = if theta < 1e-3 {
+                    1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0))
+                } else {
+                    theta / sin.max(f64::MIN_POSITIVE)
+                };
+                let dk = if theta < 5e-3 {
+                    -(1.0 / 3.0 + t2 * (2.0 / 15.0 + t2 * (2.0 / 63.0)))
+                } else {
+                    -(sin - theta * cos) / (sin * sin * sin).max(f64::MIN_POSITIVE)
+                };
+                let series = cos > 0.0 && x2[i] < Kernel::SERIES_MAX_SIN2;
+                out.theta[i] = if series { out.theta[i] } else { theta };
+                out.k[i] = if series { out.k[i] } else { k };
+                out.dk[i] = if series { out.dk[i] } else { dk };
             }
         }
         out
@@ -82,9 +112,9 @@ struct Kernels {
     vx: [f64; CHUNK],
     vy: [f64; CHUNK],
     vz: [f64; CHUNK],
-    x2: [f64; CHUNK],
+    theta: [f64; CHUNK],
     k: [f64; CHUNK],
-    dk_dx: [f64; CHUNK],
+    dk: [f64; CHUNK],
 }
 
 /// Columns of [`crate::integrals`]' area integrand (see its index constants).
@@ -97,6 +127,8 @@ pub(crate) struct AreaParts {
     pub rate: bool,
     /// k'φ vvᵀ and h'φ v (∂c/∂p: TVD-D1, Dn, C).
     pub jacobian: bool,
+    /// Some node may lie outside the kernel series' range (a cell over 17.5°).
+    pub exact: bool,
 }
 
 /// `acc +=` the area integrand summed over one chunk: φ, hφ, kφv (T), θ²φ, k∂φ/∂t v,
@@ -110,7 +142,7 @@ pub(crate) fn accumulate_area(
     parts: AreaParts,
     acc: &mut [f64; AREA_K],
 ) {
-    let kern = chunk.kernels(site, terms);
+    let kern = chunk.kernels(site, terms, parts.exact);
     if !parts.jacobian {
         return accumulate_area_without_jacobian(chunk, &kern, parts.rate, acc);
     }
@@ -118,8 +150,8 @@ pub(crate) fn accumulate_area(
     for i in 0..CHUNK {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let theta = kern.x2[i].sqrt() * k;
-        let dk = -2.0 * s * kern.dk_dx[i];
+        let theta = kern.theta[i];
+        let dk = kern.dk[i];
         let h = s * k;
         let dh = k + s * dk;
         let (kphi, krate, dkphi, dhphi) = (k * phi, k * rate, dk * phi, dh * phi);
@@ -161,7 +193,7 @@ fn accumulate_area_without_jacobian(
     for i in 0..CHUNK {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let theta = kern.x2[i].sqrt() * k;
+        let theta = kern.theta[i];
         let h = s * k;
         let (kphi, krate) = (k * phi, k * rate);
         cols[0][i] = phi;
@@ -192,9 +224,10 @@ pub(crate) fn accumulate_arc(
     site: &Vec3,
     neighbour: &Vec3,
     terms: usize,
+    exact: bool,
     acc: &mut [f64; ARC_K],
 ) {
-    let kern = chunk.kernels(site, terms);
+    let kern = chunk.kernels(site, terms, exact);
     let n = neighbour;
     let mut cols = [[0.0; CHUNK]; ARC_K];
     for i in 0..CHUNK {
@@ -245,6 +278,7 @@ mod tests {
         neighbour: Vec3,
         us: &'a [Vec3],
         weights: &'a [f64],
+        exact: bool,
     }
 
     impl NodeWork for Work<'_> {
@@ -261,11 +295,11 @@ mod tests {
                     &chunk,
                     &self.site,
                     6,
-                    AreaParts { rate: true, jacobian: true },
+                    AreaParts { rate: true, jacobian: true, exact: self.exact },
                     &mut area,
                 );
-                accumulate_arc(&chunk, &self.site, &self.neighbour, 6, &mut arc);
-                let d0 = AreaParts { rate: true, jacobian: false };
+                accumulate_arc(&chunk, &self.site, &self.neighbour, 6, self.exact, &mut arc);
+                let d0 = AreaParts { rate: true, jacobian: false, exact: self.exact };
                 accumulate_area(&chunk, &self.site, 6, d0, &mut light);
             }
             assert_eq!(light[..10], area[..10], "the TVD-D0 path sums the same columns");
@@ -294,18 +328,57 @@ mod tests {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let site = Spherical { polar: 0.5, azimuth: 0.4 }.unit();
         let neighbour = Spherical { polar: 0.55, azimuth: 0.45 }.unit();
-        for n in [1, 5, 7, 8, 13, 16] {
-            let us: Vec<Vec3> = (0..n)
-                .map(|_| {
-                    let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.2;
-                    (site + d).normalize()
-                })
-                .collect();
-            let weights: Vec<f64> = (0..n).map(|_| rnd()).collect();
-            let work = || Work { density: &density, site, neighbour, us: &us, weights: &weights };
-            let (plain, fast) = (work().run(), vectorized(work()));
-            assert_eq!(plain, fast, "{n} nodes: the AVX2 build differs from the baseline");
-            assert!(plain.1.iter().any(|&b| f64::from_bits(b) != 0.0));
+        // cells under 17.5° (series kernels) and larger ones (closed forms too)
+        for (spread, exact) in [(0.2, false), (2.0, true)] {
+            for n in [1, 5, 7, 8, 13, 16] {
+                let us: Vec<Vec3> = (0..n)
+                    .map(|_| {
+                        let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * spread;
+                        (site + d).normalize()
+                    })
+                    .collect();
+                let weights: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                let work = || Work {
+                    density: &density,
+                    site,
+                    neighbour,
+                    us: &us,
+                    weights: &weights,
+                    exact,
+                };
+                let (plain, fast) = (work().run(), vectorized(work()));
+                assert_eq!(plain, fast, "{n} nodes: the AVX2 build differs from the baseline");
+                assert!(plain.1.iter().any(|&b| f64::from_bits(b) != 0.0));
+            }
         }
+    }
+
+    #[test]
+    fn chunk_kernels_agree_with_the_scalar_kernel() {
+        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
+        let site = Spherical { polar: 0.5, azimuth: 0.4 }.unit();
+        let mut worst = 0.0f64;
+        for spread in [1e-4, 0.05, 0.3, 1.0, 3.0] {
+            let mut chunk = Chunk::default();
+            for i in 0..CHUNK {
+                let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * spread;
+                let u = (site + d).normalize();
+                (chunk.x[i], chunk.y[i], chunk.z[i]) = (u.x, u.y, u.z);
+            }
+            let kern = chunk.kernels(&site, 15, true);
+            for i in 0..CHUNK {
+                let u = Vec3::new(chunk.x[i], chunk.y[i], chunk.z[i]);
+                let s = u.dot(&site);
+                let reference = Kernel::with_terms(s, (u - site * s).norm(), 15);
+                for (a, b) in [
+                    (kern.theta[i], reference.theta),
+                    (kern.k[i], reference.k),
+                    (kern.dk[i], reference.dk),
+                ] {
+                    worst = worst.max((a - b).abs() / b.abs().max(1e-300));
+                }
+            }
+        }
+        assert!(worst < 1e-14, "relative difference {worst:e}");
     }
 }
