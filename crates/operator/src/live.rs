@@ -6,7 +6,7 @@ use cinedome_wire::{AgentState, DensityUpdate, Keys, Target, decode};
 use zenoh::Session;
 use zenoh::sample::SampleKind;
 
-use crate::error::{OperatorError, Result};
+use crate::error::Result;
 use crate::net;
 use crate::status::SwarmTracker;
 
@@ -58,16 +58,7 @@ pub async fn watch(
     keys: &Keys,
     tracker: Arc<Mutex<SwarmTracker>>,
 ) -> Result<Vec<tokio::task::JoinHandle<()>>> {
-    let sub = session
-        .declare_subscriber(format!("{}/**", keys.prefix()))
-        .await
-        .map_err(OperatorError::zenoh)?;
-    let live = session
-        .liveliness()
-        .declare_subscriber(keys.all_alive())
-        .history(true)
-        .await
-        .map_err(OperatorError::zenoh)?;
+    let (sub, live) = crate::net::subscribe_swarm(session, keys).await?;
     // the latest target and density, if a holder has them
     let current = crate::edit::fetch(session, keys, std::time::Duration::from_millis(500)).await?;
     {

@@ -135,3 +135,30 @@ pub async fn query_messages<M: WireMessage>(
     })
     .await
 }
+
+/// A subscriber with zenoh's default FIFO channel.
+pub type SampleSubscriber =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Everything one swarm publishes: its data keys and its agents' liveliness tokens.
+pub type SwarmSubscribers = (SampleSubscriber, SampleSubscriber);
+
+/// Subscribe to every key under the swarm's prefix and to its liveliness tokens (with
+/// history, so agents already alive are seen): what `status --watch`, the dashboard and
+/// `record` all listen to.
+pub async fn subscribe_swarm(
+    session: &Session,
+    keys: &cinedome_wire::Keys,
+) -> Result<SwarmSubscribers> {
+    let data = session
+        .declare_subscriber(format!("{}/**", keys.prefix()))
+        .await
+        .map_err(OperatorError::zenoh)?;
+    let alive = session
+        .liveliness()
+        .declare_subscriber(keys.all_alive())
+        .history(true)
+        .await
+        .map_err(OperatorError::zenoh)?;
+    Ok((data, alive))
+}

@@ -146,16 +146,7 @@ pub async fn record(
     stop: impl Future<Output = ()>,
 ) -> Result<u64> {
     let mut rec = Recorder::create(path)?;
-    let sub = session
-        .declare_subscriber(format!("{}/**", keys.prefix()))
-        .await
-        .map_err(OperatorError::zenoh)?;
-    let live = session
-        .liveliness()
-        .declare_subscriber(keys.all_alive())
-        .history(true)
-        .await
-        .map_err(OperatorError::zenoh)?;
+    let (sub, live) = crate::net::subscribe_swarm(session, keys).await?;
     tracing::info!(path = %path.display(), prefix = keys.prefix(), "recording");
     tokio::pin!(stop);
     loop {
