@@ -266,10 +266,10 @@ struct FrozenHotspot {
     inv_sigma2: f64,
 }
 
-/// [`DensityField`] frozen at (r, t).
 /// Nodes per structure-of-arrays chunk in [`FrozenField::sample_many`].
 const NODE_CHUNK: usize = 8;
 
+/// [`DensityField`] frozen at (r, t).
 #[derive(Debug, Clone)]
 pub struct FrozenField {
     ln_floor: f64,
@@ -328,20 +328,20 @@ impl FrozenDensity for FrozenField {
         values: &mut [f64],
         rates: &mut [f64],
     ) {
-        let n = us.len().min(values.len()).min(rates.len());
+        let mut n = us.len().min(values.len());
         let floor = crate::fastmath::exp(self.ln_floor - ln_scale);
         values[..n].fill(floor);
         if with_rate {
+            n = n.min(rates.len());
             rates[..n].fill(0.0);
         }
         // Chunks of structure-of-arrays nodes: the loops below have no branch and
         // vectorize (see `crate::simd`).
-        for (chunk, (values, rates)) in us
-            .chunks(NODE_CHUNK)
-            .zip(values[..n].chunks_mut(NODE_CHUNK).zip(rates.chunks_mut(NODE_CHUNK)))
-        {
+        for from in (0..n).step_by(NODE_CHUNK) {
+            let to = (from + NODE_CHUNK).min(n);
+            let (chunk, values) = (&us[from..to], &mut values[from..to]);
             let m = chunk.len();
-            let (mut x, mut y, mut z) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK], [0.0; NODE_CHUNK]);
+            let (mut x, mut y, mut z) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK], [1.0; NODE_CHUNK]);
             for (i, u) in chunk.iter().enumerate() {
                 (x[i], y[i], z[i]) = (u.x, u.y, u.z);
             }
@@ -367,7 +367,7 @@ impl FrozenDensity for FrozenField {
                 if with_rate {
                     // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
                     let d = h.center_rate;
-                    for (i, r) in rates.iter_mut().enumerate().take(m) {
+                    for (i, r) in rates[from..to].iter_mut().enumerate() {
                         let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
                         *r += e[i] * (2.0 * h.inv_sigma2 * k[i] * along + h.amplitude_rate);
                     }

@@ -59,7 +59,9 @@ pub fn angle_of_norm(sin: f64, cos: f64) -> f64 {
     let a = cos.abs();
     let swap = sin > a;
     let (num, den) = if swap { (a, sin) } else { (sin, a) };
-    let t = atan_unit(num / den.max(f64::MIN_POSITIVE));
+    // not `max`, which would turn a NaN into MIN_POSITIVE
+    let den = if den < f64::MIN_POSITIVE { f64::MIN_POSITIVE } else { den };
+    let t = atan_unit(num / den);
     if swap {
         if cos >= 0.0 { FRAC_PI_2 - t } else { FRAC_PI_2 + t }
     } else if cos > 0.0 {

@@ -24,7 +24,7 @@ fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
 }
 
 /// One chunk of nodes: u (unit), and the weighted density φ·w and ∂φ/∂t·w; lanes past
-/// the chunk's length are zero (their weight is zero, so they add nothing).
+/// the chunk's length are u = +z with φ·w = 0, so they add nothing.
 #[derive(Debug, Default)]
 pub(crate) struct Chunk {
     x: [f64; CHUNK],
@@ -38,7 +38,8 @@ impl Chunk {
     /// Chunk `c` of the nodes `us`, with φ·w and ∂φ/∂t·w from `phi`, `rate` and `weights`.
     #[inline(always)]
     pub fn load(c: usize, us: &[Vec3], weights: &[f64], phi: &[f64], rate: &[f64]) -> Self {
-        let mut chunk = Chunk::default();
+        // padding lanes: a unit vector (finite kernels whatever the site) of weight zero
+        let mut chunk = Chunk { z: [1.0; CHUNK], ..Chunk::default() };
         let from = c * CHUNK;
         let to = (from + CHUNK).min(us.len()).min(weights.len()).min(phi.len()).min(rate.len());
         for (i, k) in (from..to).enumerate() {

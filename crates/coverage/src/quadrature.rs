@@ -395,7 +395,7 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         let e = r.error(f);
         if e.is_finite() {
             total_err += e;
-        } else {
+        } else if e.is_infinite() {
             forced += 1;
         }
     }
@@ -700,6 +700,27 @@ mod tests {
         fn error_norm(&self, err: &[f64; 4]) -> f64 {
             err.iter().fold(0.0, |m, x| m.max(x.abs()))
         }
+    }
+
+    /// An integrand that is NaN everywhere (a broken density).
+    struct NotANumber;
+
+    impl Integrand<1> for NotANumber {
+        fn eval(&self, _u: &Vec3) -> [f64; 1] {
+            [f64::NAN]
+        }
+        fn error_norm(&self, err: &[f64; 1]) -> f64 {
+            err[0].abs()
+        }
+    }
+
+    #[test]
+    fn a_nan_integrand_is_not_refined_to_the_depth_limit() {
+        let tri =
+            [Vec3::z(), Vec3::new(0.3, 0.0, 1.0).normalize(), Vec3::new(0.0, 0.3, 1.0).normalize()];
+        let (value, evaluated) = integrate_triangle(tri, &NotANumber, 1e-10, 10);
+        assert!(value[0].is_nan(), "the NaN reaches the caller, which rejects it");
+        assert!(evaluated <= 5, "{evaluated} triangles for a NaN integrand");
     }
 
     fn uniformly_refined<F: Integrand<4>>(tri: [Vec3; 3], f: &F, depth: u32) -> [f64; 4] {
