@@ -214,10 +214,11 @@ const TRUST_C_LOW: f64 = 5e-6;
 const TRUST_C_HIGH: f64 = 1.2e-10;
 /// The geometry's own rate (1/rad): the radial projection, the area element and the
 /// kernels vary on ~0.2 rad (fitted with the density constant: 6/rad). The envelope
-/// tests below (φ and its first moments) would still hold at 3/rad, but the Jacobian
-/// blocks would not: at 3/rad their error against a refined run grew from 2e-9 to 4e-7
-/// on a 30-agent swarm around a sharp hot spot, and TVD-C, whose global solve amplifies
-/// them, tracked ~1000× worse late in paper-30-circle.
+/// tests below (φ and its first moments) would still hold at 3/rad, but not everything
+/// else: at 3/rad on arcs the Jacobian blocks' error against a refined run grew from
+/// 2e-9 to 4e-7 (30 agents, sharp hot spot; `tests/accuracy.rs` checks it), and at 3/rad
+/// on triangles alone TVD-C, whose global solve amplifies small differences, still
+/// tracked ~1000× worse late in paper-30-circle.
 const GEOMETRY_RATE: f64 = 6.0;
 
 impl TrustedRule {

@@ -87,3 +87,39 @@ fn sharp_density_centroids_to_1e8_of_the_cell() {
         assert!(far < 5e-2, "n={n}: far-cell centroid error {far:e}");
     }
 }
+
+/// The Jacobian blocks (∂c_i/∂p_i, ∂c_i/∂p_j) of a 30-agent lattice around a sharp hot
+/// spot with a floor, against a refined run. The arcs' a-priori rule is the sensitive
+/// part: with its geometry rate halved this error grew from 2e-9 to 4e-7 (and TVD-C,
+/// whose global solve amplifies it, tracked ~1000× worse in paper-30-circle).
+#[test]
+fn jacobian_blocks_to_1e7_near_a_sharp_hot_spot() {
+    let d = Hemisphere::new(Vec3::zeros(), 8.0).unwrap();
+    let n = 30;
+    let zmin = 85f64.to_radians().cos();
+    let xs: Vec<Vec3> = (0..n)
+        .map(|k| {
+            let z = 1.0 - (1.0 - zmin) * (k as f64 + 0.5) / n as f64;
+            d.point_at(Spherical { polar: z.acos(), azimuth: k as f64 * 2.399_963_229_728_653 })
+        })
+        .collect();
+    let density = DensityField {
+        floor: 0.05,
+        hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 0.3, 10.0)],
+    };
+    let fine = QuadratureConfig { rel_tol: 1e-13, max_depth: 14, max_triangles: 1 << 20 };
+    let mut worst: f64 = 0.0;
+    for i in 0..n {
+        let cell = cell_of(&d, &xs, i);
+        let a = integrate_cell(&d, &cell, &density, 1.0, Derivatives::Full, &Default::default());
+        let b = integrate_cell(&d, &cell, &density, 1.0, Derivatives::Full, &fine);
+        let scale = b.dc_dp_self.norm();
+        worst = worst.max((a.dc_dp_self - b.dc_dp_self).norm() / scale);
+        for ((ja_id, ja), (jb_id, jb)) in a.dc_dp_neighbours.iter().zip(&b.dc_dp_neighbours) {
+            assert_eq!(ja_id, jb_id);
+            worst = worst.max((ja - jb).norm() / scale);
+        }
+    }
+    eprintln!("lattice n={n}, sharp: Jacobian error {worst:e}");
+    assert!(worst < 1e-7, "Jacobian error {worst:e} of ‖∂c_i/∂p_i‖");
+}
