@@ -144,45 +144,34 @@ pub(crate) fn accumulate_area(
     acc: &mut [f64; AREA_K],
 ) {
     let kern = chunk.kernels(site, terms, parts.exact);
+    accumulate_area_without_jacobian(chunk, &kern, parts.rate || parts.jacobian, acc);
     if !parts.jacobian {
-        return accumulate_area_without_jacobian(chunk, &kern, parts.rate, acc);
+        return;
     }
-    let mut cols = [[0.0; CHUNK]; AREA_K];
+    let mut cols = [[0.0; CHUNK]; AREA_K - 10];
     for i in 0..CHUNK {
-        let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
+        let (s, k, phi) = (kern.s[i], kern.k[i], chunk.phi[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let theta = kern.theta[i];
         let dk = kern.dk[i];
-        let h = s * k;
-        let dh = k + s * dk;
-        let (kphi, krate, dkphi, dhphi) = (k * phi, k * rate, dk * phi, dh * phi);
-        cols[0][i] = phi;
-        cols[1][i] = h * phi;
-        cols[2][i] = kphi * vx;
-        cols[3][i] = kphi * vy;
-        cols[4][i] = kphi * vz;
-        cols[5][i] = theta * theta * phi;
-        cols[6][i] = krate * vx;
-        cols[7][i] = krate * vy;
-        cols[8][i] = krate * vz;
-        cols[9][i] = h * rate;
-        cols[10][i] = dkphi * (vx * vx);
-        cols[11][i] = dkphi * (vx * vy);
-        cols[12][i] = dkphi * (vx * vz);
-        cols[13][i] = dkphi * (vy * vy);
-        cols[14][i] = dkphi * (vy * vz);
-        cols[15][i] = dkphi * (vz * vz);
-        cols[16][i] = dhphi * vx;
-        cols[17][i] = dhphi * vy;
-        cols[18][i] = dhphi * vz;
+        let dkphi = dk * phi;
+        let dhphi = (k + s * dk) * phi;
+        cols[0][i] = dkphi * (vx * vx);
+        cols[1][i] = dkphi * (vx * vy);
+        cols[2][i] = dkphi * (vx * vz);
+        cols[3][i] = dkphi * (vy * vy);
+        cols[4][i] = dkphi * (vy * vz);
+        cols[5][i] = dkphi * (vz * vz);
+        cols[6][i] = dhphi * vx;
+        cols[7][i] = dhphi * vy;
+        cols[8][i] = dhphi * vz;
     }
-    for (a, col) in acc.iter_mut().zip(&cols) {
+    for (a, col) in acc[10..].iter_mut().zip(&cols) {
         *a += sum_chunk(col);
     }
 }
 
-/// [`accumulate_area`] for Lloyd and TVD-D0: the first 6 columns, and the rate's 4
-/// when `rate` (10 or 6 sums of the 19).
+/// The first 10 columns of [`accumulate_area`] (all that Lloyd and TVD-D0 need): φ, hφ,
+/// T, θ²φ, and the rate's 4 when `rate`.
 #[inline(always)]
 fn accumulate_area_without_jacobian(
     chunk: &Chunk,
