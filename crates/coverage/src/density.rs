@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::GeodesicCell;
 use crate::error::{CoverageError, check_positive};
-use crate::geometry::{Spherical, Vec3, angle_between};
+use crate::geometry::{Spherical, Vec3, angle_between, theta_over_sin_given};
 
 /// φ and ∂φ/∂t at one point, both multiplied by the same factor e^(−ln_scale).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -356,10 +356,9 @@ impl FrozenDensity for FrozenField {
                     let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
                     let theta = crate::fastmath::angle_of_norm(sin, cos);
                     e[i] = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
-                    // θ/sinθ for eq 29, by its series below 1e-3 rad
-                    let t2 = theta * theta;
-                    let series = 1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0));
-                    k[i] = if theta < 1e-3 { series } else { theta / sin.max(f64::MIN_POSITIVE) };
+                    // θ/sinθ for eq 29 (in this loop even without the rate: a second
+                    // pass over the lanes costs more than the division)
+                    k[i] = theta_over_sin_given(theta, sin);
                 }
                 for (v, e) in values.iter_mut().zip(&e[..m]) {
                     *v += e;

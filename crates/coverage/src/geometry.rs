@@ -150,6 +150,25 @@ pub fn theta_over_sin(theta: f64) -> f64 {
     }
 }
 
+/// θ/sinθ from θ and sinθ already at hand, by its series below 1e-3 rad; selects only,
+/// so node loops vectorize (the quadrature's form of [`theta_over_sin`]).
+#[inline(always)]
+pub(crate) fn theta_over_sin_given(theta: f64, sin: f64) -> f64 {
+    let t2 = theta * theta;
+    let series = 1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0));
+    if theta < 1e-3 { series } else { theta / sin.max(f64::MIN_POSITIVE) }
+}
+
+/// dk/ds = −(sinθ − θ cosθ)/sin³θ of [`Kernel`] from θ, sinθ, cosθ, by its series below
+/// 5e-3 rad (the numerator cancels like θ³); selects only.
+#[inline(always)]
+pub(crate) fn kernel_dk_given(theta: f64, sin: f64, cos: f64) -> f64 {
+    let t2 = theta * theta;
+    let series = -(1.0 / 3.0 + t2 * (2.0 / 15.0 + t2 * (2.0 / 63.0)));
+    let closed = -(sin - theta * cos) / (sin * sin * sin).max(f64::MIN_POSITIVE);
+    if theta < 5e-3 { series } else { closed }
+}
+
 /// The radial kernels of the generalized mass and centroid at a point q, as functions of
 /// the angle θ between p and q. With s = cos θ:
 ///

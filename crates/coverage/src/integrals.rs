@@ -124,18 +124,14 @@ struct AreaIntegrand<'a, F> {
     /// ΔT − (T/m) Δm, up to the factor r/m.
     offset: Vec3,
     features: &'a [DensityFeature],
-    /// Whether ∂φ/∂t is needed (TVD laws); Lloyd skips it.
-    with_rate: bool,
-    /// The parts of the integrand the law needs (the chunked path skips the others).
+    /// The parts of the integrand the law needs (∂φ/∂t for TVD laws, the Jacobian's for
+    /// D1/Dn/C) and whether the kernels need their closed forms (cells over 17.5°).
     parts: nodes::AreaParts,
     /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
     /// below 1e-11) always uses the pair and its error estimate.
     trust_tol: Option<f64>,
     /// Terms of the kernel series for this cell ([`Kernel::terms_for`]).
     series_terms: usize,
-    /// Every node of the cell is within the series' range: the chunked, vectorizable
-    /// kernels of [`crate::nodes`] apply.
-    series_kernels: bool,
 }
 
 /// Whether a region of extent `size` near a narrow feature must be split: until it is
@@ -168,11 +164,11 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         values
     }
 
-    /// The density first for every node, then the kernels and sums (in vectorizable
-    /// chunks on cells under 17.5°, see [`crate::nodes`]).
+    /// The density first for every node, then the kernels and sums, in vectorized
+    /// chunks ([`crate::nodes`]).
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
-        crate::simd::vectorized(AreaNodes { integrand: self, us, weights, acc });
+        crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
     }
 
     /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the
@@ -196,16 +192,15 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     }
 }
 
-impl<F: FrozenDensity> AreaIntegrand<'_, F> {
-    /// [`Integrand::accumulate_nodes`], inlined into [`crate::simd::vectorized`].
+impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
     #[inline(always)]
-    fn accumulate_area(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
+    fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
         let count = us.len().min(MAX_NODES);
         let (mut phi, mut rate) = ([0.0; MAX_NODES], [0.0; MAX_NODES]);
         self.density.sample_many(
             &us[..count],
             self.ln_scale,
-            self.with_rate,
+            self.parts.rate,
             &mut phi[..count],
             &mut rate[..count],
         );
@@ -225,7 +220,8 @@ struct ArcIntegrand<'a, F> {
     /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
     trust_tol: Option<f64>,
     series_terms: usize,
-    series_kernels: bool,
+    /// As [`nodes::AreaParts::exact`].
+    exact: bool,
 }
 
 impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
@@ -236,10 +232,10 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         values
     }
 
-    /// The density first for every node, then the kernels and sums.
+    /// As [`AreaIntegrand`]'s.
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
-        crate::simd::vectorized(ArcNodes { integrand: self, us, weights, acc });
+        crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
     }
 
     fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
@@ -256,10 +252,9 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     }
 }
 
-impl<F: FrozenDensity> ArcIntegrand<'_, F> {
-    /// [`Integrand::accumulate_nodes`], inlined into [`crate::simd::vectorized`].
+impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
     #[inline(always)]
-    fn accumulate_arc(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
+    fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
         let count = us.len().min(MAX_NODES);
         let mut phi = [0.0; MAX_NODES];
         let mut unused = [0.0; MAX_NODES];
@@ -270,44 +265,34 @@ impl<F: FrozenDensity> ArcIntegrand<'_, F> {
             &mut phi[..count],
             &mut unused[..count],
         );
-        let exact = !self.series_kernels;
         for c in 0..count.div_ceil(nodes::CHUNK) {
             let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &unused);
             let (site, neighbour, terms) = (&self.site, &self.neighbour, self.series_terms);
-            nodes::accumulate_arc(&chunk, site, neighbour, terms, exact, acc);
+            nodes::accumulate_arc(&chunk, site, neighbour, terms, self.exact, acc);
         }
     }
 }
 
-/// One rule's nodes of the area integrand, for [`crate::simd::vectorized`].
-struct AreaNodes<'a, 'f, F> {
-    integrand: &'a AreaIntegrand<'f, F>,
-    us: &'a [Vec3],
-    weights: &'a [f64],
-    acc: &'a mut [f64; AREA_K],
+/// [`Integrand::accumulate_nodes`] of the area and arc integrands, in the chunks of
+/// [`crate::nodes`]; `#[inline(always)]`, so that [`RuleNodes`] compiles it into
+/// [`crate::simd::vectorized`]'s AVX2 function.
+trait Chunked<const K: usize> {
+    fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; K]);
 }
 
-impl<F: FrozenDensity> crate::simd::NodeWork for AreaNodes<'_, '_, F> {
+/// One rule's nodes of an integrand, for [`crate::simd::vectorized`].
+struct RuleNodes<'a, I, const K: usize> {
+    integrand: &'a I,
+    us: &'a [Vec3],
+    weights: &'a [f64],
+    acc: &'a mut [f64; K],
+}
+
+impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        self.integrand.accumulate_area(self.us, self.weights, self.acc);
-    }
-}
-
-/// One rule's nodes of an arc integrand, for [`crate::simd::vectorized`].
-struct ArcNodes<'a, 'f, F> {
-    integrand: &'a ArcIntegrand<'f, F>,
-    us: &'a [Vec3],
-    weights: &'a [f64],
-    acc: &'a mut [f64; ARC_K],
-}
-
-impl<F: FrozenDensity> crate::simd::NodeWork for ArcNodes<'_, '_, F> {
-    type Output = ();
-    #[inline(always)]
-    fn run(self) {
-        self.integrand.accumulate_arc(self.us, self.weights, self.acc);
+        self.integrand.accumulate_chunks(self.us, self.weights, self.acc);
     }
 }
 
@@ -370,7 +355,6 @@ pub fn integrate_frozen<F: FrozenDensity>(
         inv_size: 1.0 / size,
         offset: Vec3::zeros(),
         features: &features,
-        with_rate: what >= Derivatives::Time,
         parts: nodes::AreaParts {
             rate: what >= Derivatives::Time,
             jacobian: what == Derivatives::Full,
@@ -379,7 +363,6 @@ pub fn integrate_frozen<F: FrozenDensity>(
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
         series_terms: Kernel::terms_for(sin2_max),
-        series_kernels: sin2_max < Kernel::SERIES_MAX_SIN2,
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
@@ -427,7 +410,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
                 features: &features,
                 trust_tol: f.trust_tol,
                 series_terms: f.series_terms,
-                series_kernels: f.series_kernels,
+                exact: f.parts.exact,
             };
             let mut sum = [0.0; ARC_K];
             for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {

@@ -11,7 +11,7 @@
 // Lane loops index several structure-of-arrays columns in step.
 #![allow(clippy::needless_range_loop)]
 
-use crate::geometry::{Kernel, Vec3};
+use crate::geometry::{Kernel, Vec3, kernel_dk_given, theta_over_sin_given};
 
 /// Nodes per chunk: two AVX2 vectors, four SSE2 ones.
 pub(crate) const CHUNK: usize = 8;
@@ -86,17 +86,8 @@ impl Chunk {
             for i in 0..CHUNK {
                 let (sin, cos) = (x2[i].sqrt(), out.s[i]);
                 let theta = crate::fastmath::angle_of_norm(sin, cos);
-                let t2 = theta * theta;
-                let k = if theta < 1e-3 {
-                    1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0))
-                } else {
-                    theta / sin.max(f64::MIN_POSITIVE)
-                };
-                let dk = if theta < 5e-3 {
-                    -(1.0 / 3.0 + t2 * (2.0 / 15.0 + t2 * (2.0 / 63.0)))
-                } else {
-                    -(sin - theta * cos) / (sin * sin * sin).max(f64::MIN_POSITIVE)
-                };
+                let k = theta_over_sin_given(theta, sin);
+                let dk = kernel_dk_given(theta, sin, cos);
                 let series = cos > 0.0 && x2[i] < Kernel::SERIES_MAX_SIN2;
                 out.theta[i] = if series { out.theta[i] } else { theta };
                 out.k[i] = if series { out.k[i] } else { k };
