@@ -89,11 +89,14 @@ pub trait FrozenDensity: Sync {
     }
 }
 
-/// A localized feature of a density: centre (unit vector) and angular width (radians).
+/// A localized feature of a density: centre (unit vector), angular width w (radians) of
+/// its profile exp(−D²/w²), and ln(peak / floor) where a floor bounds the density from
+/// below (+∞ without one): the quadrature weighs the feature's error by its share of φ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DensityFeature {
     pub center: Vec3,
     pub width: f64,
+    pub ln_peak_over_floor: f64,
 }
 
 /// φ ≡ 1.
@@ -404,7 +407,12 @@ impl FrozenDensity for FrozenField {
             .iter()
             .zip(&nearest)
             .filter(|(h, d)| ln_peak(h, **d) > ln_scale - FEATURE_RANGE)
-            .map(|(h, _)| DensityFeature { center: h.center, width: h.inv_sigma2.sqrt().recip() })
+            .map(|(h, _)| DensityFeature {
+                center: h.center,
+                width: h.inv_sigma2.sqrt().recip(),
+                // ln_floor = −∞ without a floor
+                ln_peak_over_floor: h.ln_amplitude - self.ln_floor,
+            })
             .collect();
         (ln_scale, features)
     }

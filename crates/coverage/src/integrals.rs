@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, MAX_NODES, QuadratureConfig, Region, TrustedRule, integrate_arc, integrate_regions,
-    smoothness_ratio, trusted_arc,
+    Integrand, MAX_NODES, QuadratureConfig, Region, Smoothness, TrustedRule, integrate_arc,
+    integrate_regions, trusted_arc,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -188,7 +188,7 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 
     fn trusted_rule(&self, points: &[Vec3], size: f64) -> Option<TrustedRule> {
         let tol = self.trust_tol?;
-        TrustedRule::for_ratio(smoothness_ratio(self.features, points, size), tol)
+        TrustedRule::for_region(&Smoothness::of(self.features, points, size), tol)
     }
 }
 
@@ -244,7 +244,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 
     fn trusted_arc(&self, ends: &[Vec3], size: f64) -> bool {
         self.trust_tol
-            .is_some_and(|tol| trusted_arc(smoothness_ratio(self.features, ends, size), tol))
+            .is_some_and(|tol| trusted_arc(&Smoothness::of(self.features, ends, size), tol))
     }
 
     fn must_split(&self, points: &[Vec3], size: f64) -> bool {

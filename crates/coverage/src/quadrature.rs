@@ -6,7 +6,7 @@
 //! the same corners: x(λ) = λ₀a + λ₁b + λ₂c, u = x/‖x‖, dΩ = det(a, b, c)/‖x‖³ dλ₁dλ₂.
 //!
 //! * **A priori.** Where the integrand's smoothness is known (the density's hot spots,
-//!   see [`smoothness_ratio`]), a single rule is used when its measured error model is
+//!   see [`Smoothness`]), a single rule is used when its measured error model is
 //!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 16-point
 //!   degree-8 rule of Dunavant (1985) ([`TrustedRule`]); Gauss–Legendre 5 on arcs.
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
@@ -198,7 +198,7 @@ pub(crate) trait Integrand<const K: usize> {
 }
 
 /// A single rule trusted a priori, without an error estimate, on a region that is small
-/// against the integrand's local length scales (see [`smoothness_ratio`]). With that ratio
+/// against the integrand's local length scales (see [`Smoothness`]). With that ratio
 /// ρ, the relative error of the degree-d rule is modelled as C_d ρ^(d+1); the constants
 /// are upper envelopes (×4) of the errors measured on Gaussian hot spots of every width,
 /// distance and region size (`tests::trusted_rules_stay_within_their_error_model`).
@@ -222,23 +222,16 @@ const TRUST_C_HIGH: f64 = 1.2e-10;
 const GEOMETRY_RATE: f64 = 6.0;
 
 impl TrustedRule {
-    /// The cheapest rule whose error model is within `tol` at ratio `rho`.
-    pub(crate) fn for_ratio(rho: f64, tol: f64) -> Option<Self> {
-        if TRUST_C_LOW * rho.powi(6) <= tol {
-            Some(TrustedRule::Low)
-        } else if TRUST_C_HIGH * rho.powi(9) <= tol {
-            Some(TrustedRule::High)
-        } else {
-            None
-        }
+    /// The cheapest rule whose error model is within `tol` on a region.
+    pub(crate) fn for_region(smoothness: &Smoothness, tol: f64) -> Option<Self> {
+        [TrustedRule::Low, TrustedRule::High].into_iter().find(|r| r.model(smoothness) <= tol)
     }
 
-    /// The modelled relative error of this rule at ratio `rho`.
-    #[cfg(test)]
-    fn model(self, rho: f64) -> f64 {
+    /// The modelled relative error of this rule on a region.
+    fn model(self, smoothness: &Smoothness) -> f64 {
         match self {
-            TrustedRule::Low => TRUST_C_LOW * rho.powi(6),
-            TrustedRule::High => TRUST_C_HIGH * rho.powi(9),
+            TrustedRule::Low => TRUST_C_LOW * smoothness.power(0),
+            TrustedRule::High => TRUST_C_HIGH * smoothness.power(1),
         }
     }
 }
@@ -247,9 +240,9 @@ impl TrustedRule {
 /// constant of an exponential is 3.9e-13; measured envelope with the geometry ~4e-13).
 const TRUST_C_ARC: f64 = 1.6e-12;
 
-/// Whether Gauss–Legendre 5 meets `tol` (relative) at smoothness ratio `rho`.
-pub(crate) fn trusted_arc(rho: f64, tol: f64) -> bool {
-    TRUST_C_ARC * rho.powi(10) <= tol
+/// Whether Gauss–Legendre 5 meets `tol` (relative) on an arc.
+pub(crate) fn trusted_arc(smoothness: &Smoothness, tol: f64) -> bool {
+    TRUST_C_ARC * smoothness.power(2) <= tol
 }
 
 /// Gauss–Legendre 5 on [−1, 1]: (node, weight).
@@ -264,21 +257,62 @@ const GL5: [(f64, f64); 5] = [
 /// Beyond this angular distance from a feature (radians) the model is not used.
 const NEAR_ANTIPODE: f64 = 2.5;
 
-/// Extent of a region times the fastest rate of change of ln(integrand) there: the
-/// geometry's [`GEOMETRY_RATE`], plus, for each Gaussian feature exp(−D²/w²) at angular
-/// distance D, its log-slope 2D/w² (taken half a region beyond the midpoint) and its
-/// curvature rate 2/w.
-pub(crate) fn smoothness_ratio(features: &[DensityFeature], points: &[Vec3], size: f64) -> f64 {
-    let mid = points.iter().sum::<Vec3>().normalize();
-    let rate = features.iter().fold(0.0_f64, |acc, f| {
-        let distance = crate::geometry::angle_between(&mid, &f.center) + 0.5 * size;
-        if distance > NEAR_ANTIPODE {
-            return f64::INFINITY; // D is not smooth at the antipode: no a-priori model
+/// Exponents n = d + 1 of the models: Radon 5, Dunavant 8, Gauss–Legendre 5 (degree 9).
+const MODEL_EXPONENTS: [i32; 3] = [6, 9, 10];
+
+/// What the a-priori error model sees of a region: the extent times the fastest rate
+/// of change of ln(integrand) there (ρ, see [`Smoothness::of`]), and, where a floor
+/// bounds φ from below, the same per feature weighted by the feature's share of φ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Smoothness {
+    /// ρ = size · (G + max_k rate_k).
+    pub ratio: f64,
+    /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
+    shared: [f64; 3],
+}
+
+impl Smoothness {
+    /// The ratio is the extent times the geometry's [`GEOMETRY_RATE`] plus, for each
+    /// Gaussian feature exp(−D²/w²) at angular distance D, its log-slope 2D/w² (taken
+    /// half a region beyond the midpoint) and its curvature rate 2/w.
+    ///
+    /// With a floor f, φ = f + Σ_k g_k and the error of a rule is the sum of its errors
+    /// on each part: on the floor (times the geometry) C ρ_G^n relative to ∫f, on g_k
+    /// C ρ_k^n relative to ∫g_k. Relative to ∫φ, feature k's error is weighted by its
+    /// share s_k = ∫g_k/∫φ ≤ A_k e^{−D_low²/w²}/f, D_low the nearest the region gets to
+    /// its centre. Far from a hot spot the floor dominates and the fastest slope no
+    /// longer matters. The model is the smaller of the two forms; without a floor the
+    /// shares are 1 and the first form (the fastest feature alone) is never larger.
+    pub(crate) fn of(features: &[DensityFeature], points: &[Vec3], size: f64) -> Self {
+        let mid = points.iter().sum::<Vec3>().normalize();
+        let geometry = size * GEOMETRY_RATE;
+        let mut ratio = geometry;
+        let mut shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
+        for f in features {
+            let d = crate::geometry::angle_between(&mid, &f.center);
+            let inv_w = 1.0 / f.width;
+            let far = d + 0.5 * size;
+            // D is not smooth at the antipode: no a-priori model there
+            let rate =
+                if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
+            let rho = size * (GEOMETRY_RATE + rate);
+            ratio = ratio.max(rho);
+            // every point of the region is within `size` of its midpoint
+            let near = (d - size).max(0.0) * inv_w;
+            let share = (f.ln_peak_over_floor - near * near).min(0.0).exp();
+            for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
+                if share > 0.0 {
+                    *s += share * rho.powi(n);
+                }
+            }
         }
-        let inv_w = 1.0 / f.width;
-        acc.max(2.0 * inv_w * (distance * inv_w + 1.0))
-    });
-    size * (GEOMETRY_RATE + rate)
+        Smoothness { ratio, shared }
+    }
+
+    /// ρ^n, or the share-weighted form where smaller, for [`MODEL_EXPONENTS`]`[k]`.
+    fn power(&self, k: usize) -> f64 {
+        self.ratio.powi(MODEL_EXPONENTS[k]).min(self.shared[k])
+    }
 }
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
@@ -682,19 +716,28 @@ mod tests {
         let bad = QuadratureConfig { rel_tol: 0.0, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("rel-tol"));
     }
-    /// φ = exp(−D²/w²) times (1, (u − s)/size): the integrand of the mass and of the
+    /// φ = f + exp(−D²/w²) times (1, (u − s)/size): the integrand of the mass and of the
     /// centroid offset, relative to the cell's size, as `error_norm` measures them.
     struct GaussianMoments {
+        floor: f64,
         center: Vec3,
         inv_w2: f64,
         site: Vec3,
         inv_size: f64,
     }
 
+    /// The envelope tests' densities: hot spots of widths 0.01–1 rad, alone (f = 0) and
+    /// over floors from 1e-4 to 1 of their peak.
+    fn floors_and_widths() -> impl Iterator<Item = (f64, f64)> {
+        [0.0, 1e-4, 1e-2, 1.0]
+            .into_iter()
+            .flat_map(|f| [0.01, 0.03, 0.1, 0.3, 1.0].into_iter().map(move |w| (f, w)))
+    }
+
     impl Integrand<4> for GaussianMoments {
         fn eval(&self, u: &Vec3) -> [f64; 4] {
             let d = crate::geometry::angle_between(u, &self.center);
-            let e = (-(d * d) * self.inv_w2).exp();
+            let e = self.floor + (-(d * d) * self.inv_w2).exp();
             let x = (u - self.site) * self.inv_size;
             [e, e * x.x, e * x.y, e * x.z]
         }
@@ -738,7 +781,8 @@ mod tests {
     }
 
     /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
-    /// errors: Gaussian hot spots of widths 0.01–1 rad, from their peak to 60 widths away,
+    /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
+    /// of their peak (the share-weighted form), from their peak to 60 widths away,
     /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
     /// by `must_split` before any rule is trusted).
     #[test]
@@ -746,7 +790,9 @@ mod tests {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let rules = Rules::get();
         let mut worst = [0.0f64; 2];
-        for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
+        let mut shared_worst = [0.0f64; 2];
+        let mut shared_count = [0usize; 2];
+        for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
                     for _ in 0..12 {
@@ -766,8 +812,10 @@ mod tests {
                         let d = (distance_in_widths * width).min(2.4);
                         let dir = TAU * rnd();
                         let center = site * d.cos() + (e1 * dir.cos() + e2 * dir.sin()) * d.sin();
-                        let feature = DensityFeature { center, width };
+                        let feature =
+                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
                         let f = GaussianMoments {
+                            floor,
                             center,
                             inv_w2: 1.0 / (width * width),
                             site,
@@ -777,7 +825,8 @@ mod tests {
                         if exact[0] < 1e-250 {
                             continue; // underflow (production scales φ first)
                         }
-                        let rho = smoothness_ratio(&[feature], &tri, size);
+                        let smoothness = Smoothness::of(&[feature], &tri, size);
+                        let rho = smoothness.ratio;
                         for (k, (rule, trusted)) in
                             [(&rules.low, TrustedRule::Low), (&rules.high, TrustedRule::High)]
                                 .into_iter()
@@ -787,11 +836,15 @@ mod tests {
                             let err = (0..4).map(|c| (v[c] - exact[c]).abs()).fold(0.0, f64::max)
                                 / exact[0];
                             // 1e-11: rounding of the (u − s)/size moments on tiny triangles
-                            let allowed = trusted.model(rho) + 1e-11;
+                            let allowed = trusted.model(&smoothness) + 1e-11;
                             worst[k] = worst[k].max(err / allowed);
+                            if smoothness.power(k) < rho.powi(MODEL_EXPONENTS[k]) {
+                                shared_worst[k] = shared_worst[k].max(err / allowed);
+                                shared_count[k] += 1;
+                            }
                             assert!(
                                 err <= allowed,
-                                "{trusted:?}: w={width} D={d} size={size:.2e} ρ={rho:.3}: \
+                                "{trusted:?}: f={floor} w={width} D={d} size={size:.2e} ρ={rho:.3}: \
                                  error {err:.2e} > model {allowed:.2e}"
                             );
                         }
@@ -801,6 +854,9 @@ mod tests {
         }
         // the model must also be tight enough to be useful: within 100× of the worst case
         assert!(worst.iter().all(|w| *w > 0.01), "model far too loose: {worst:?}");
+        // over a floor, the share-weighted form is in use and as tight
+        assert!(shared_count.iter().all(|c| *c > 1000), "share-weighted form: {shared_count:?}");
+        assert!(shared_worst.iter().all(|w| *w > 0.01), "shares far too loose: {shared_worst:?}");
     }
     /// The arc model of [`trusted_arc`] is an upper envelope of Gauss–Legendre 5's
     /// errors on Gaussian hot spots, as the triangle model is for its rules.
@@ -808,7 +864,7 @@ mod tests {
     fn trusted_arc_rule_stays_within_its_error_model() {
         let mut rnd = crate::testing::uniform(0x51_7cc1_b727_220a);
         let mut worst = 0.0f64;
-        for &width in &[0.01, 0.03, 0.1, 0.3, 1.0] {
+        for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
                     for _ in 0..12 {
@@ -822,6 +878,7 @@ mod tests {
                         let off = TAU * rnd();
                         let center = a * d.cos() + (e1 * off.cos() + e2 * off.sin()) * d.sin();
                         let f = GaussianMoments {
+                            floor,
                             center,
                             inv_w2: 1.0 / (width * width),
                             site: a,
@@ -845,13 +902,15 @@ mod tests {
                         }
                         let err =
                             (0..4).map(|c| (gl[c] - exact[c]).abs()).fold(0.0, f64::max) / exact[0];
-                        let feature = DensityFeature { center, width };
-                        let rho = smoothness_ratio(&[feature], &[a, b], h);
-                        let allowed = TRUST_C_ARC * rho.powi(10) + 1e-11;
+                        let feature =
+                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
+                        let smoothness = Smoothness::of(&[feature], &[a, b], h);
+                        let rho = smoothness.ratio;
+                        let allowed = TRUST_C_ARC * smoothness.power(2) + 1e-11;
                         worst = worst.max(err / allowed);
                         assert!(
                             err <= allowed,
-                            "w={width} D={d} h={h:.2e} ρ={rho:.3}: error {err:.2e} > {allowed:.2e}"
+                            "f={floor} w={width} D={d} h={h:.2e} ρ={rho:.3}: error {err:.2e} > {allowed:.2e}"
                         );
                     }
                 }

@@ -15,7 +15,13 @@ use common::*;
 /// Worst centroid error (relative to the cell's size) and derivative error over the
 /// cells within `near_sigmas` hot-spot widths of a hot spot, and the worst centroid
 /// error over the others.
-fn worst_errors(density: &DensityField, n: usize, seed: u64, near_sigmas: f64) -> (f64, f64, f64) {
+fn worst_errors(
+    density: &DensityField,
+    n: usize,
+    every: usize,
+    seed: u64,
+    near_sigmas: f64,
+) -> (f64, f64, f64) {
     let d = Hemisphere::new(Vec3::zeros(), 8.0).unwrap();
     let xs = random_swarm(&d, n, seed, 0.0);
     let fine = QuadratureConfig { rel_tol: 1e-13, max_depth: 14, max_triangles: 1 << 22 };
@@ -25,7 +31,7 @@ fn worst_errors(density: &DensityField, n: usize, seed: u64, near_sigmas: f64) -
     let mut worst_c: f64 = 0.0;
     let mut worst_j: f64 = 0.0;
     let mut worst_far: f64 = 0.0;
-    for i in 0..n {
+    for i in (0..n).step_by(every) {
         let cell = cell_of(&d, &xs, i);
         let size = cell.security_angle() * d.radius;
         let a = integrate_cell(&d, &cell, density, 0.4, Derivatives::Full, &default);
@@ -66,12 +72,38 @@ fn paper_density(sigma: f64) -> DensityField {
 fn smooth_density_centroids_to_1e8_of_the_cell() {
     for (n, seed) in [(30, 1), (120, 2)] {
         // σ = 2.2 m on r = 8 m: every cell is within 6σ, all are checked
-        let (c, j, far) = worst_errors(&paper_density(2.2), n, seed, f64::INFINITY);
+        let (c, j, far) = worst_errors(&paper_density(2.2), n, 1, seed, f64::INFINITY);
         assert_eq!(far, 0.0);
         eprintln!("smooth n={n}: centroid {c:e}, derivatives {j:e}");
         assert!(c < 1e-8, "n={n}: centroid error {c:e} of the cell size");
         assert!(j < 1e-6, "n={n}: derivative error {j:e}");
     }
+}
+
+/// The scale scenarios' kind of density, scaled to r = 8 m: a floor and two hot spots
+/// (σ = 2.4 and 2.0 m). Far from the hot spots the floor dominates and the a-priori model
+/// weighs each hot spot's error by its share of φ, so that most fan triangles trust the
+/// 7-point rule: the centroids must still meet 1e-8 (every 25th cell of 10,000 is
+/// checked).
+#[test]
+fn floored_density_centroids_to_1e8_of_the_cell() {
+    let density = DensityField {
+        floor: 0.2,
+        hotspots: vec![
+            Hotspot {
+                azimuth_rate: 0.1,
+                ..Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.5 }, 2.4, 3.0)
+            },
+            Hotspot::fixed(Spherical { polar: 1.2, azimuth: -2.0 }, 2.0, 2.0),
+        ],
+    };
+    // every 25th of 10,000 cells: fan triangles of ~0.025 rad, small enough for the
+    // shares to matter (a third of the triangles trust Radon instead of Dunavant)
+    let (c, j, far) = worst_errors(&density, 10_000, 25, 7, f64::INFINITY);
+    assert_eq!(far, 0.0);
+    eprintln!("floored n=10000: centroid {c:e}, derivatives {j:e}");
+    assert!(c < 1e-8, "centroid error {c:e} of the cell size");
+    assert!(j < 1e-6, "derivative error {j:e}");
 }
 
 /// σ = 0.3 m on r = 8 m, narrower than most cells. Within 6σ of the hot spot the
@@ -80,7 +112,7 @@ fn smooth_density_centroids_to_1e8_of_the_cell() {
 #[test]
 fn sharp_density_centroids_to_1e8_of_the_cell() {
     for (n, seed) in [(30, 3), (80, 4)] {
-        let (c, j, far) = worst_errors(&paper_density(0.3), n, seed, 6.0);
+        let (c, j, far) = worst_errors(&paper_density(0.3), n, 1, seed, 6.0);
         eprintln!("sharp n={n}: centroid {c:e}, derivatives {j:e}, far cells {far:e}");
         assert!(c < 1e-8, "n={n}: centroid error {c:e} of the cell size");
         assert!(j < 1e-6, "n={n}: derivative error {j:e}");
