@@ -366,6 +366,10 @@ pub(crate) struct Region<const K: usize> {
     depth: u32,
     /// Must be split before its value is trusted (see [`Integrand::must_split`]).
     forced: bool,
+    /// Least relative error of the pair's estimate: the a-priori envelope of the
+    /// degree-8 rule on the geometry alone, C₈ (size·G)⁹ (zero for a trusted region,
+    /// whose model includes it).
+    least_error: f64,
 }
 
 impl<const K: usize> Region<K> {
@@ -376,7 +380,7 @@ impl<const K: usize> Region<K> {
         if !forced && let Some(trusted) = f.trusted_rule(&tri, size) {
             let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
             let high = apply_rule(rule, &tri, f);
-            return Region { tri, high, diff: [0.0; K], depth, forced };
+            return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
         }
         let high = apply_rule(&rules.high, &tri, f);
         let diff = if forced {
@@ -386,14 +390,21 @@ impl<const K: usize> Region<K> {
             axpy(&mut d, -1.0, &apply_rule(&rules.low, &tri, f));
             d
         };
-        Region { tri, high, diff, depth, forced }
+        let least_error = TRUST_C_HIGH * (size * GEOMETRY_RATE).powi(9);
+        Region { tri, high, diff, depth, forced, least_error }
     }
 
+    /// The pair's estimate ([`estimated_error`]), but never below the geometry's
+    /// envelope: where the geometry rather than the density limits the rules (a large
+    /// fan triangle over a floor) the two rules can agree by luck. On random 10–300-agent
+    /// swarms over a floor the centroid error at rel-tol 1e-8 was up to 2.2e-8 of the
+    /// cell without this bound (`tests/accuracy.rs`), 1e-8 with it.
     fn error<F: Integrand<K>>(&self, f: &F) -> f64 {
         if self.forced {
             f64::INFINITY
         } else {
-            estimated_error(f.error_norm(&self.diff), f.magnitude(&self.high))
+            let magnitude = f.magnitude(&self.high);
+            estimated_error(f.error_norm(&self.diff), magnitude).max(self.least_error * magnitude)
         }
     }
 }
