@@ -128,8 +128,8 @@ fn agent_cell_only(bencher: Bencher) {
     bencher.bench(|| GeodesicCell::build(&d, 0, &me, divan::black_box(&cands)).unwrap());
 }
 
-/// The whole swarm's TVD-D1 step: all cells (reusing last step's radii), integrals,
-/// velocities. Uses every core (rayon).
+/// The whole swarm's TVD-D1 step: all cells (reusing last step's radii and storage),
+/// integrals, velocities. Uses every core (rayon).
 #[divan::bench(args = [30, 1000, 10000], consts = [8, 6], sample_count = 20)]
 fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
     let d = dome();
@@ -137,10 +137,10 @@ fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
     let xs = swarm(n);
     let radii = vec![d.radius; n];
     let mut sw = SwarmEvaluator::new(config::<TOL>());
-    sw.cells(&d, &xs).unwrap();
+    let mut eval = sw.evaluate(&d, &xs, &density, 1.0, Derivatives::Full).unwrap();
     let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
     bencher.bench_local(|| {
-        let eval = sw.evaluate(&d, &xs, &density, 1.0, Derivatives::Full).unwrap();
+        sw.evaluate_into(&d, &xs, &density, 1.0, Derivatives::Full, &mut eval).unwrap();
         velocities(&d, &xs, &eval, Law::TvdD1, gains, &radii, Vec3::zeros(), 8.0).unwrap()
     });
 }
@@ -151,6 +151,6 @@ fn swarm_cells_only(bencher: Bencher, n: usize) {
     let d = dome();
     let xs = swarm(n);
     let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
-    sw.cells(&d, &xs).unwrap();
-    bencher.bench_local(|| sw.cells(&d, &xs).unwrap());
+    let mut cells = sw.cells(&d, &xs).unwrap();
+    bencher.bench_local(|| sw.cells_into(&d, &xs, &mut cells).unwrap());
 }

@@ -149,25 +149,35 @@ impl GeodesicCell {
     /// The whole upper hemisphere as the cell of `site` (no neighbours yet).
     pub(crate) fn hemisphere(agent: u32, site: Vec3) -> Self {
         // room for the usual 5–8 sides and a few more, so that clipping rarely reallocates
-        let mut vertices = Vec::with_capacity(CAPACITY);
-        vertices.extend([Vec3::x(), Vec3::y(), -Vec3::x(), -Vec3::y()]);
-        let mut boundaries = Vec::with_capacity(CAPACITY);
-        boundaries.extend([Boundary::Equator; 4]);
-        let mut normals = Vec::with_capacity(CAPACITY);
-        normals.extend([Vec3::z(); 4]);
-        GeodesicCell {
+        let mut cell = GeodesicCell {
             agent,
             site,
-            vertices,
-            boundaries,
-            normals,
+            vertices: Vec::with_capacity(CAPACITY),
+            boundaries: Vec::with_capacity(CAPACITY),
+            normals: Vec::with_capacity(CAPACITY),
             neighbours: Vec::with_capacity(CAPACITY),
             spare: ClipSpare(
                 Vec::with_capacity(CAPACITY),
                 Vec::with_capacity(CAPACITY),
                 Vec::with_capacity(CAPACITY),
             ),
-        }
+        };
+        cell.reset(agent, site);
+        cell
+    }
+
+    /// Back to the whole hemisphere of another site, keeping the allocations (the
+    /// swarm path rebuilds every cell in place each step).
+    pub(crate) fn reset(&mut self, agent: u32, site: Vec3) {
+        self.agent = agent;
+        self.site = site;
+        self.vertices.clear();
+        self.vertices.extend([Vec3::x(), Vec3::y(), -Vec3::x(), -Vec3::y()]);
+        self.boundaries.clear();
+        self.boundaries.extend([Boundary::Equator; 4]);
+        self.normals.clear();
+        self.normals.extend([Vec3::z(); 4]);
+        self.neighbours.clear();
     }
 
     /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
@@ -385,7 +395,8 @@ impl GeodesicCell {
 pub fn triangle_solid_angle(a: &Vec3, b: &Vec3, c: &Vec3) -> f64 {
     // a·(b×c) = a·((b−a)×(c−a)): full relative accuracy on tiny triangles
     let triple = a.dot(&(b - a).cross(&(c - a)));
-    2.0 * triple.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a))
+    // atan2 (the fast form for triple ≥ 0, the library's otherwise)
+    2.0 * crate::fastmath::angle_of(triple, 1.0 + a.dot(b) + b.dot(c) + c.dot(a))
 }
 
 /// Angle from u to the nearest point of a minor great-circle arc.

@@ -57,6 +57,13 @@ pub trait FrozenDensity: Sync {
         self.sample(u, ln_scale).value
     }
 
+    /// ln of a constant part of φ (a floor; −∞ without one). Where it dominates, the
+    /// integrand is the geometry alone, and the quadrature's error estimate is kept
+    /// above the geometry's own error envelope.
+    fn ln_floor(&self) -> f64 {
+        f64::NEG_INFINITY
+    }
+
     /// [`FrozenDensity::sample`] at every point of `us` (the nodes of one rule), into
     /// `values` and, when `with_rate`, `rates` (left untouched otherwise). An
     /// implementation can hoist per-feature work out of the loop over points, whose
@@ -113,6 +120,10 @@ impl Density for Uniform {
 impl FrozenDensity for Uniform {
     fn sample(&self, _u: &Vec3, ln_scale: f64) -> DensitySample {
         DensitySample { value: (-ln_scale).exp(), rate: 0.0 }
+    }
+
+    fn ln_floor(&self) -> f64 {
+        0.0
     }
 }
 
@@ -312,6 +323,10 @@ impl FrozenDensity for FrozenField {
         let (mut value, mut rate) = ([0.0], [0.0]);
         self.sample_many(std::slice::from_ref(u), ln_scale, true, &mut value, &mut rate);
         DensitySample { value: value[0], rate: rate[0] }
+    }
+
+    fn ln_floor(&self) -> f64 {
+        self.ln_floor
     }
 
     #[inline]

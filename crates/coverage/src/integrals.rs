@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, MAX_NODES, QuadratureConfig, Region, Smoothness, TrustedRule, integrate_arc,
-    integrate_regions, trusted_arc,
+    Integrand, MAX_NODES, Plan, QuadratureConfig, Region, Smoothness, TrustedRule,
+    geometry_envelope, integrate_arc, integrate_regions, trusted_arc,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -132,20 +132,8 @@ struct AreaIntegrand<'a, F> {
     trust_tol: Option<f64>,
     /// Terms of the kernel series for this cell ([`Kernel::terms_for`]).
     series_terms: usize,
-}
-
-/// Whether a region of extent `size` near a narrow feature must be split: until it is
-/// at most 3 widths across (the 16-point rule's nodes are ~size/4 apart) wherever it is
-/// within 6 widths of the feature's centre.
-fn near_unresolved(features: &[DensityFeature], points: &[Vec3], size: f64) -> bool {
-    if features.is_empty() {
-        return false;
-    }
-    let mid = points.iter().sum::<Vec3>().normalize();
-    features.iter().any(|f| {
-        size > 1.5 * f.width
-            && crate::geometry::angle_between(&mid, &f.center) < size + 6.0 * f.width
-    })
+    /// The density's floor, scaled as φ is (0 without one).
+    floor: f64,
 }
 
 fn sym_matrix(s: &[f64]) -> Mat3 {
@@ -182,13 +170,27 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         value[PLAIN].abs()
     }
 
-    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
-        near_unresolved(self.features, points, size)
+    fn plan(&self, points: &[Vec3], size: f64) -> Plan {
+        let smoothness = Smoothness::of(self.features, points, size);
+        Plan {
+            must_split: smoothness.unresolved,
+            rule: self.trust_tol.and_then(|tol| TrustedRule::for_region(&smoothness, tol)),
+            arc: false,
+        }
     }
 
-    fn trusted_rule(&self, points: &[Vec3], size: f64) -> Option<TrustedRule> {
-        let tol = self.trust_tol?;
-        TrustedRule::for_region(&Smoothness::of(self.features, points, size), tol)
+    /// Over a floor the integrand contains the geometry alone (floor × kernels), on which
+    /// Radon and Dunavant can agree by luck on a large triangle: the estimate is kept
+    /// above the geometry's envelope times ∫floor. On random 10–300-agent swarms over a
+    /// floor the centroid error at rel-tol 1e-8 reached 2.2e-8 of the cell without this
+    /// (`tests/accuracy.rs`); without a floor the pair's estimate is calibrated.
+    fn least_error(&self, tri: &[Vec3; 3], size: f64) -> f64 {
+        if self.floor <= 0.0 {
+            return 0.0;
+        }
+        // the planar triangle's area: the spherical one to O(size²)
+        let area = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0]))).abs();
+        geometry_envelope(size) * self.floor * area
     }
 }
 
@@ -242,13 +244,13 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         e.iter().fold(0.0, |m, x| m.max(x.abs()))
     }
 
-    fn trusted_arc(&self, ends: &[Vec3], size: f64) -> bool {
-        self.trust_tol
-            .is_some_and(|tol| trusted_arc(&Smoothness::of(self.features, ends, size), tol))
-    }
-
-    fn must_split(&self, points: &[Vec3], size: f64) -> bool {
-        near_unresolved(self.features, points, size)
+    fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
+        let smoothness = Smoothness::of(self.features, ends, size);
+        Plan {
+            must_split: smoothness.unresolved,
+            rule: None,
+            arc: self.trust_tol.is_some_and(|tol| trusted_arc(&smoothness, tol)),
+        }
     }
 }
 
@@ -363,6 +365,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         // half the tolerance: the error model is a measured envelope, not a bound
         trust_tol: (cfg.rel_tol >= 1e-11).then_some(0.5 * cfg.rel_tol),
         series_terms: Kernel::terms_for(sin2_max),
+        floor: crate::fastmath::exp(density.ln_floor() - ln_scale),
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.

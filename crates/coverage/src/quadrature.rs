@@ -178,23 +178,37 @@ pub(crate) trait Integrand<const K: usize> {
     fn magnitude(&self, value: &[f64; K]) -> f64 {
         self.error_norm(value)
     }
-    /// A region that must be split before any rule is trusted on it: a 16-point rule
-    /// cannot see a hot spot narrower than its node spacing, and neither can its error
-    /// estimate. `points` are the corners (triangle) or ends (arc), `size` its largest
-    /// extent in radians.
-    fn must_split(&self, _points: &[Vec3], _size: f64) -> bool {
-        false
+    /// What is known of a region before any node is evaluated: `points` are the corners
+    /// (triangle) or ends (arc), `size` its largest extent in radians. The default:
+    /// nothing (no forced split, the adaptive pair).
+    fn plan(&self, _points: &[Vec3], _size: f64) -> Plan {
+        Plan::default()
     }
-    /// Whether a single rule can be trusted on this region without an error estimate
-    /// (see [`TrustedRule`]); `None` uses the pair and its estimate.
-    fn trusted_rule(&self, _points: &[Vec3], _size: f64) -> Option<TrustedRule> {
-        None
+    /// The least error the pair's estimate may claim on a triangle (in the units of
+    /// `error_norm`; see [`Region`]'s `error`). The default: none.
+    fn least_error(&self, _tri: &[Vec3; 3], _size: f64) -> f64 {
+        0.0
     }
-    /// Whether Gauss–Legendre 5 can be trusted on this arc without an error estimate
+}
+
+/// The a-priori envelope of the degree-8 rule's relative error on the geometry alone
+/// (a constant density) over a region of extent `size`: C₈ (size·G)⁹.
+pub(crate) fn geometry_envelope(size: f64) -> f64 {
+    TRUST_C_HIGH * (size * GEOMETRY_RATE).powi(9)
+}
+
+/// An integrand's a-priori view of one region ([`Integrand::plan`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Plan {
+    /// Must be split before any rule is trusted on it: a 16-point rule cannot see a hot
+    /// spot narrower than its node spacing, and neither can its error estimate.
+    pub must_split: bool,
+    /// A triangle rule to trust without an error estimate ([`TrustedRule`]); `None`
+    /// uses the pair and its estimate.
+    pub rule: Option<TrustedRule>,
+    /// Whether Gauss–Legendre 5 can be trusted on an arc without an error estimate
     /// (see [`trusted_arc`]).
-    fn trusted_arc(&self, _ends: &[Vec3], _size: f64) -> bool {
-        false
-    }
+    pub arc: bool,
 }
 
 /// A single rule trusted a priori, without an error estimate, on a region that is small
@@ -269,6 +283,9 @@ pub(crate) struct Smoothness {
     pub ratio: f64,
     /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
     shared: [f64; 3],
+    /// Near a feature it cannot resolve: more than 1.5 widths across (the 16-point
+    /// rule's nodes are ~size/4 apart) within size + 6 widths of the feature's centre.
+    pub unresolved: bool,
 }
 
 impl Smoothness {
@@ -288,8 +305,10 @@ impl Smoothness {
         let geometry = size * GEOMETRY_RATE;
         let mut ratio = geometry;
         let mut shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
+        let mut unresolved = false;
         for f in features {
             let d = crate::geometry::angle_between(&mid, &f.center);
+            unresolved |= size > 1.5 * f.width && d < size + 6.0 * f.width;
             let inv_w = 1.0 / f.width;
             let far = d + 0.5 * size;
             // D is not smooth at the antipode: no a-priori model there
@@ -299,14 +318,14 @@ impl Smoothness {
             ratio = ratio.max(rho);
             // every point of the region is within `size` of its midpoint
             let near = (d - size).max(0.0) * inv_w;
-            let share = (f.ln_peak_over_floor - near * near).min(0.0).exp();
+            let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
             for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
                 if share > 0.0 {
                     *s += share * rho.powi(n);
                 }
             }
         }
-        Smoothness { ratio, shared }
+        Smoothness { ratio, shared, unresolved }
     }
 
     /// ρ^n, or the share-weighted form where smaller, for [`MODEL_EXPONENTS`]`[k]`.
@@ -366,9 +385,8 @@ pub(crate) struct Region<const K: usize> {
     depth: u32,
     /// Must be split before its value is trusted (see [`Integrand::must_split`]).
     forced: bool,
-    /// Least relative error of the pair's estimate: the a-priori envelope of the
-    /// degree-8 rule on the geometry alone, C₈ (size·G)⁹ (zero for a trusted region,
-    /// whose model includes it).
+    /// Least error of the pair's estimate ([`Integrand::least_error`]; zero for a
+    /// trusted region, whose model includes it).
     least_error: f64,
 }
 
@@ -376,8 +394,9 @@ impl<const K: usize> Region<K> {
     pub(crate) fn new<F: Integrand<K>>(tri: [Vec3; 3], depth: u32, max_depth: u32, f: &F) -> Self {
         let rules = Rules::get();
         let size = extent(&tri);
-        let forced = depth < max_depth && f.must_split(&tri, size);
-        if !forced && let Some(trusted) = f.trusted_rule(&tri, size) {
+        let plan = f.plan(&tri, size);
+        let forced = depth < max_depth && plan.must_split;
+        if !forced && let Some(trusted) = plan.rule {
             let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
             let high = apply_rule(rule, &tri, f);
             return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
@@ -390,21 +409,18 @@ impl<const K: usize> Region<K> {
             axpy(&mut d, -1.0, &apply_rule(&rules.low, &tri, f));
             d
         };
-        let least_error = TRUST_C_HIGH * (size * GEOMETRY_RATE).powi(9);
+        let least_error = f.least_error(&tri, size);
         Region { tri, high, diff, depth, forced, least_error }
     }
 
-    /// The pair's estimate ([`estimated_error`]), but never below the geometry's
-    /// envelope: where the geometry rather than the density limits the rules (a large
-    /// fan triangle over a floor) the two rules can agree by luck. On random 10–300-agent
-    /// swarms over a floor the centroid error at rel-tol 1e-8 was up to 2.2e-8 of the
-    /// cell without this bound (`tests/accuracy.rs`), 1e-8 with it.
+    /// The pair's estimate ([`estimated_error`]), but never below the integrand's
+    /// [`Integrand::least_error`].
     fn error<F: Integrand<K>>(&self, f: &F) -> f64 {
         if self.forced {
             f64::INFINITY
         } else {
-            let magnitude = f.magnitude(&self.high);
-            estimated_error(f.error_norm(&self.diff), magnitude).max(self.least_error * magnitude)
+            let estimate = estimated_error(f.error_norm(&self.diff), f.magnitude(&self.high));
+            estimate.max(self.least_error)
         }
     }
 }
@@ -561,12 +577,13 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
     let mid = 0.5 * (to + from);
     let ends = [chord.unit(from), chord.unit(to)];
     let angle = crate::geometry::angle_between(&ends[0], &ends[1]);
-    if depth > 0 && f.must_split(&ends, angle) {
+    let plan = f.plan(&ends, angle);
+    if depth > 0 && plan.must_split {
         let mut left = arc_segment(chord, from, mid, f, tol / 2.0, depth - 1);
         axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
         return left;
     }
-    if f.trusted_arc(&ends, angle) {
+    if plan.arc {
         let mut us = [Vec3::zeros(); GL5.len()];
         let mut weights = [0.0; GL5.len()];
         for (k, &(x, w)) in GL5.iter().enumerate() {

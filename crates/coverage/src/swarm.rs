@@ -25,7 +25,7 @@ pub struct SwarmEvaluator {
 }
 
 /// Cells and integrals of every agent (agent ids are indices).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct SwarmEvaluation {
     pub cells: Vec<GeodesicCell>,
     pub integrals: Vec<CellIntegrals>,
@@ -43,16 +43,53 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
     }
 }
 
-/// The cell of site `i` among `units`, growing the candidate radius from `start`.
-/// Returns the cell and the radius that covered it.
+/// `f(i, a_i, b_i)` for every i, in parallel with the `parallel` feature; the error of
+/// the lowest i, if any (as a sequential loop would report).
+fn par_update<A: Send, B: Send, F>(a: &mut [A], b: &mut [B], f: F) -> Result<(), CoverageError>
+where
+    F: Fn(usize, &mut A, &mut B) -> Result<(), CoverageError> + Sync + Send,
+{
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        a.par_iter_mut()
+            .zip(b.par_iter_mut())
+            .enumerate()
+            .map(|(i, (x, y))| f(i, x, y))
+            .filter_map(Result::err)
+            .find_first(|_| true)
+            .map_or(Ok(()), Err)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        a.iter_mut().zip(b.iter_mut()).enumerate().try_for_each(|(i, (x, y))| f(i, x, y))
+    }
+}
+
+/// `a[i] = f(i)` for every i, in parallel with the `parallel` feature.
+fn par_fill<T: Send, F: Fn(usize) -> T + Sync + Send>(a: &mut [T], f: F) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        a.par_iter_mut().enumerate().for_each(|(i, x)| *x = f(i));
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        a.iter_mut().enumerate().for_each(|(i, x)| *x = f(i));
+    }
+}
+
+/// Rebuild `cell` as the cell of site `i` among `units`, growing the candidate radius
+/// from `start`. Returns the radius that covered it.
 pub(crate) fn cell_from_grid(
     grid: &UnitGrid,
     units: &[Vec3],
     i: usize,
     start: f64,
-) -> Result<(GeodesicCell, f64), CoverageError> {
+    cell: &mut GeodesicCell,
+) -> Result<f64, CoverageError> {
     let site = units[i];
-    let mut cell = GeodesicCell::hemisphere(i as u32, site);
+    cell.reset(i as u32, site);
     let mut shell = Vec::with_capacity(32);
     let (mut inner, mut outer) = (-1.0, start.min(2.0));
     loop {
@@ -69,7 +106,7 @@ pub(crate) fn cell_from_grid(
             }
         }
         if outer >= needed || outer >= 2.0 {
-            return Ok((cell, needed));
+            return Ok(needed);
         }
         inner = outer;
         outer = needed.max(outer * 1.5).min(2.0);
@@ -92,6 +129,19 @@ impl SwarmEvaluator {
         dome: &Hemisphere,
         positions: &[Vec3],
     ) -> Result<Vec<GeodesicCell>, CoverageError> {
+        let mut cells = Vec::new();
+        self.cells_into(dome, positions, &mut cells)?;
+        Ok(cells)
+    }
+
+    /// [`Self::cells`] into `cells`, reusing its cells' storage (no allocation per
+    /// cell once warm). On error the content of `cells` is unspecified.
+    pub fn cells_into(
+        &mut self,
+        dome: &Hemisphere,
+        positions: &[Vec3],
+        cells: &mut Vec<GeodesicCell>,
+    ) -> Result<(), CoverageError> {
         if positions.is_empty() {
             return Err(CoverageError::EmptySwarm);
         }
@@ -105,15 +155,14 @@ impl SwarmEvaluator {
         if self.last_radius.len() != units.len() {
             self.last_radius = vec![default_start; units.len()];
         }
-        let last = &self.last_radius;
-        let results = par_map(units.len(), |i| cell_from_grid(&grid, &units, i, last[i] * 1.1));
-        let mut cells = Vec::with_capacity(units.len());
-        for (i, r) in results.into_iter().enumerate() {
-            let (cell, radius) = r?;
-            self.last_radius[i] = radius;
-            cells.push(cell);
+        cells.truncate(units.len());
+        while cells.len() < units.len() {
+            cells.push(GeodesicCell::hemisphere(cells.len() as u32, Vec3::z()));
         }
-        Ok(cells)
+        par_update(cells, &mut self.last_radius, |i, cell, radius| {
+            *radius = cell_from_grid(&grid, &units, i, *radius * 1.1, cell)?;
+            Ok(())
+        })
     }
 
     /// Cells and integrals of every agent at time `t`.
@@ -125,13 +174,35 @@ impl SwarmEvaluator {
         t: f64,
         what: Derivatives,
     ) -> Result<SwarmEvaluation, CoverageError> {
+        let mut out = SwarmEvaluation::default();
+        self.evaluate_into(dome, positions, density, t, what, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::evaluate`] into `out`, reusing its storage: a simulator that hands the
+    /// last step's evaluation back allocates nothing per cell and touches no fresh
+    /// pages. On error the content of `out` is unspecified.
+    pub fn evaluate_into<D: Density>(
+        &mut self,
+        dome: &Hemisphere,
+        positions: &[Vec3],
+        density: &D,
+        t: f64,
+        what: Derivatives,
+        out: &mut SwarmEvaluation,
+    ) -> Result<(), CoverageError> {
         dome.validate()?;
-        let cells = self.cells(dome, positions)?;
+        self.cells_into(dome, positions, &mut out.cells)?;
         let frozen = density.freeze(dome.radius, t);
         let cfg = self.cfg;
-        let integrals =
-            par_map(cells.len(), |i| integrate_frozen(dome, &cells[i], &frozen, what, &cfg));
-        Ok(SwarmEvaluation { cells, integrals })
+        let cells = &out.cells;
+        let integrate = |i: usize| integrate_frozen(dome, &cells[i], &frozen, what, &cfg);
+        if out.integrals.len() == cells.len() {
+            par_fill(&mut out.integrals, integrate);
+        } else {
+            out.integrals = par_map(cells.len(), integrate);
+        }
+        Ok(())
     }
 }
 
@@ -217,15 +288,54 @@ impl SwarmEvaluation {
             }
         }
         if dot(&r, &r).sqrt() <= 1e-8 * norm_w {
-            Ok(x)
-        } else {
-            Err(CoverageError::Invalid(
-                "tvd-c: (I − ∂C/∂P) y = w did not converge (the centralized law is undefined here)"
-                    .into(),
-            ))
+            return Ok(x);
+        }
+        // BiCGSTAB can stall or break down on a nonsymmetric system that is still
+        // regular: up to DENSE_SOLVE_MAX agents, solve it directly instead.
+        match self.solve_dense(w) {
+            Some(y) => Ok(y),
+            None => Err(CoverageError::Invalid(format!(
+                "tvd-c: (I − ∂C/∂P) y = w did not converge (residual {:.1e} of ‖w‖; the \
+                 centralized law is undefined here)",
+                dot(&r, &r).sqrt() / norm_w
+            ))),
         }
     }
+
+    /// (I − ∂C/∂P) y = w by LU with partial pivoting, for swarms of at most
+    /// [`DENSE_SOLVE_MAX`] agents; `None` when larger, singular, or not accurate to 1e-8.
+    fn solve_dense(&self, w: &[Vec3]) -> Option<Vec<Vec3>> {
+        let n = self.integrals.len();
+        if n > DENSE_SOLVE_MAX || w.len() != n {
+            return None;
+        }
+        let mut a = nalgebra::DMatrix::<f64>::identity(3 * n, 3 * n);
+        for (i, c) in self.integrals.iter().enumerate() {
+            let blocks = std::iter::once((i, &c.dc_dp_self))
+                .chain(c.dc_dp_neighbours.iter().map(|(j, m)| (*j as usize, m)));
+            for (j, block) in blocks {
+                if j >= n {
+                    return None;
+                }
+                let mut view = a.fixed_view_mut::<3, 3>(3 * i, 3 * j);
+                view -= block;
+            }
+        }
+        let b = nalgebra::DVector::from_iterator(3 * n, w.iter().flat_map(|v| [v.x, v.y, v.z]));
+        let y = a.clone().lu().solve(&b)?;
+        let residual = (&a * &y - &b).norm();
+        // NaN (a singular factor) fails the test too
+        let accurate = residual <= 1e-8 * b.norm();
+        if !accurate {
+            return None;
+        }
+        Some((0..n).map(|i| Vec3::new(y[3 * i], y[3 * i + 1], y[3 * i + 2])).collect())
+    }
 }
+
+/// Largest swarm whose centralized system is solved directly when BiCGSTAB fails
+/// (3N unknowns: 1,500 × 1,500 is ~1 s of LU here).
+const DENSE_SOLVE_MAX: usize = 500;
 
 fn add(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {
     a.iter().zip(b).map(|(x, y)| x + y).collect()
@@ -268,4 +378,48 @@ pub fn velocities(
             compose(u_t * (r_i / dome.radius), u_n, target_velocity, max_speed)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::{DensityField, Hotspot};
+    use crate::geometry::Spherical;
+
+    /// The direct fallback of TVD-C solves the same system as BiCGSTAB, and declines
+    /// swarms above its size limit.
+    #[test]
+    fn dense_and_iterative_centralized_solves_agree() {
+        let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
+        let n = 40;
+        let xs: Vec<Vec3> = (0..n)
+            .map(|k| {
+                let z = 1.0 - 0.9 * (k as f64 + 0.5) / n as f64;
+                let azimuth = k as f64 * 2.399_963_229_728_653;
+                dome.point_at(Spherical { polar: z.acos(), azimuth })
+            })
+            .collect();
+        let density = DensityField {
+            floor: 0.1,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 2.0, 5.0)],
+        };
+        let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+        let eval = sw
+            .evaluate(&dome, &xs, &density, 0.0, Derivatives::Full)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let w: Vec<Vec3> = eval.integrals.iter().map(|c| tracking_term(c, 1.0)).collect();
+        let iterative = eval.solve_centralized(&w).unwrap_or_else(|e| panic!("{e}"));
+        let dense = eval.solve_dense(&w).unwrap_or_else(|| panic!("dense solve failed"));
+        let scale = iterative.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        for (a, b) in iterative.iter().zip(&dense) {
+            assert!((a - b).norm() <= 1e-7 * scale, "{a} vs {b}");
+        }
+        // a solution that differs from w: the Jacobian is really applied
+        assert!(iterative.iter().zip(&w).any(|(y, w)| (y - w).norm() > 1e-3 * scale));
+        let too_many = SwarmEvaluation {
+            cells: Vec::new(),
+            integrals: vec![eval.integrals[0].clone(); DENSE_SOLVE_MAX + 1],
+        };
+        assert!(too_many.solve_dense(&vec![Vec3::zeros(); DENSE_SOLVE_MAX + 1]).is_none());
+    }
 }

@@ -136,3 +136,26 @@ fn centralized_law_solves_its_linear_system() {
         assert!((a - b).norm() < 1e-14 * (1.0 + a.norm()), "tvd-dn:1 is tvd-d1");
     }
 }
+
+/// `evaluate_into` rebuilds the last step's cells in place: the result is the same as a
+/// fresh evaluation, bit for bit, when the swarm moves, grows and shrinks between calls
+/// (and the warm start of the candidate radii does not change any cell).
+#[test]
+fn reused_evaluation_equals_a_fresh_one() {
+    let d = dome();
+    let density = smooth_density();
+    let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+    let mut out = warm
+        .evaluate(&d, &random_swarm(&d, 120, 9, 0.0), &density, 0.0, Derivatives::Full)
+        .unwrap();
+    for (step, (n, seed)) in [(120, 10), (200, 11), (60, 12), (60, 13)].into_iter().enumerate() {
+        let xs = random_swarm(&d, n, seed, 0.1);
+        let t = 0.1 * step as f64;
+        warm.evaluate_into(&d, &xs, &density, t, Derivatives::Full, &mut out).unwrap();
+        let mut cold = SwarmEvaluator::new(QuadratureConfig::default());
+        let fresh = cold.evaluate(&d, &xs, &density, t, Derivatives::Full).unwrap();
+        assert_eq!(out.cells.len(), n);
+        assert!(out.cells == fresh.cells, "step {step}: cells differ");
+        assert!(out.integrals == fresh.integrals, "step {step}: integrals differ");
+    }
+}

@@ -46,6 +46,8 @@ pub struct CoverageController {
     radii: Vec<f64>,
     eval_positions: Vec<Vec3>,
     last: Option<(Hemisphere, f64, SwarmEvaluation)>,
+    /// The evaluation before `last`, whose storage the next step reuses.
+    spare: SwarmEvaluation,
     /// Seconds in evaluate / commands / metrics.
     times: [f64; 3],
 }
@@ -71,6 +73,7 @@ impl CoverageController {
             radii: vec![scenario.dome.radius; scenario.swarm.n],
             eval_positions: Vec::with_capacity(scenario.swarm.n),
             last: None,
+            spare: SwarmEvaluation::default(),
             times: [0.0; 3],
         })
     }
@@ -91,9 +94,16 @@ impl Controller for CoverageController {
     ) -> Result<ControlStep, SimError> {
         let clamped = clamp_to_dome(dome, positions, &mut self.eval_positions);
         let clock = Instant::now();
-        let eval = self
-            .evaluator
-            .evaluate(dome, &self.eval_positions, &self.density, t, self.law.needs())
+        let mut eval = std::mem::take(&mut self.spare);
+        self.evaluator
+            .evaluate_into(
+                dome,
+                &self.eval_positions,
+                &self.density,
+                t,
+                self.law.needs(),
+                &mut eval,
+            )
             .map_err(|source| SimError::Coverage { t, source })?;
         self.times[0] += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
@@ -130,7 +140,9 @@ impl Controller for CoverageController {
         let clock = Instant::now();
         let m = metrics(dome, positions, &eval);
         self.times[2] += clock.elapsed().as_secs_f64();
-        self.last = Some((*dome, t, eval));
+        if let Some((_, _, previous)) = self.last.replace((*dome, t, eval)) {
+            self.spare = previous;
+        }
         Ok(ControlStep { commands, e_s: m.e_s, e_cvt: m.e_cvt, cost: m.cost, clamped })
     }
 
