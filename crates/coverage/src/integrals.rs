@@ -181,14 +181,15 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 
     /// Over a floor the integrand contains the geometry alone (floor × kernels), on which
     /// Radon and Dunavant can agree by luck on a large triangle: the estimate is kept
-    /// above the geometry's envelope times ∫floor. On random 10–300-agent swarms over a
-    /// floor the centroid error at rel-tol 1e-8 reached 2.2e-8 of the cell without this
-    /// (`tests/accuracy.rs`); without a floor the pair's estimate is calibrated.
+    /// above the geometry's envelope times ∫floor. In a sweep of random 10–300-agent
+    /// swarms over a floor (seeds 10–15) the centroid error at rel-tol 1e-8 reached
+    /// 2.2e-8 of the cell without this, 9.9e-9 with it; `tests/accuracy.rs` keeps a case
+    /// that fails without it. Without a floor the pair's estimate is calibrated.
     fn least_error(&self, tri: &[Vec3; 3], size: f64) -> f64 {
         if self.floor <= 0.0 {
             return 0.0;
         }
-        // the planar triangle's area: the spherical one to O(size²)
+        // det(a, b, c)/2: below the spherical area (by O(size²)), a lower bound is enough
         let area = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0]))).abs();
         geometry_envelope(size) * self.floor * area
     }

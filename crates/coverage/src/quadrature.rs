@@ -31,9 +31,12 @@ pub struct QuadratureConfig {
     /// Maximum number of 4-way subdivisions of a fan triangle (or bisections of an arc).
     pub max_depth: u32,
     /// Most triangles added per cell by error-driven refinement (refinement forced by a
-    /// narrow hot spot is bounded by `max-depth` alone). Reached only where the density varies by
-    /// more than ~e^40 across a cell (a sharp hot spot, no floor, a cell far from it):
-    /// there the centroid is a boundary-layer limit and ~1e-3 of the cell is plenty.
+    /// narrow hot spot is bounded by `max-depth` alone). Reached where the density varies
+    /// by more than ~e^40 across a cell (a sharp hot spot, no floor, a cell far from it:
+    /// there the centroid is a boundary-layer limit and ~1e-3 of the cell is plenty), and
+    /// by the largest cells (N ≤ 6) over a floor or a uniform density, where the
+    /// geometry's error envelope keeps the estimate up (their centroids are then within
+    /// ~1e-11 of the cell).
     pub max_triangles: u32,
 }
 
@@ -319,8 +322,8 @@ impl Smoothness {
             // every point of the region is within `size` of its midpoint
             let near = (d - size).max(0.0) * inv_w;
             let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
-            for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
-                if share > 0.0 {
+            if share > 0.0 {
+                for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
                     *s += share * rho.powi(n);
                 }
             }
@@ -383,7 +386,7 @@ pub(crate) struct Region<const K: usize> {
     /// Degree-8 minus degree-5 (zero for a forced region).
     diff: [f64; K],
     depth: u32,
-    /// Must be split before its value is trusted (see [`Integrand::must_split`]).
+    /// Must be split before its value is trusted (see [`Plan::must_split`]).
     forced: bool,
     /// Least error of the pair's estimate ([`Integrand::least_error`]; zero for a
     /// trusted region, whose model includes it).
@@ -420,7 +423,8 @@ impl<const K: usize> Region<K> {
             f64::INFINITY
         } else {
             let estimate = estimated_error(f.error_norm(&self.diff), f.magnitude(&self.high));
-            estimate.max(self.least_error)
+            // not `max`, which would turn a NaN estimate into a number
+            if self.least_error > estimate { self.least_error } else { estimate }
         }
     }
 }
@@ -812,7 +816,7 @@ mod tests {
     /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
     /// of their peak (the share-weighted form), from their peak to 60 widths away,
     /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
-    /// by `must_split` before any rule is trusted).
+    /// by [`Plan::must_split`] before any rule is trusted).
     #[test]
     fn trusted_rules_stay_within_their_error_model() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);

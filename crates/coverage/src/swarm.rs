@@ -134,8 +134,8 @@ impl SwarmEvaluator {
         Ok(cells)
     }
 
-    /// [`Self::cells`] into `cells`, reusing its cells' storage (no allocation per
-    /// cell once warm). On error the content of `cells` is unspecified.
+    /// [`Self::cells`] into `cells`, reusing its cells' vectors. On error the content of
+    /// `cells` is unspecified.
     pub fn cells_into(
         &mut self,
         dome: &Hemisphere,
@@ -179,9 +179,10 @@ impl SwarmEvaluator {
         Ok(out)
     }
 
-    /// [`Self::evaluate`] into `out`, reusing its storage: a simulator that hands the
-    /// last step's evaluation back allocates nothing per cell and touches no fresh
-    /// pages. On error the content of `out` is unspecified.
+    /// [`Self::evaluate`] into `out`, reusing its cells' storage: a simulator that hands
+    /// the last step's evaluation back keeps its cells' vectors and the two big arrays
+    /// (only small per-cell temporaries of the quadrature remain). On error `out` has no
+    /// integrals and its cells are unspecified.
     pub fn evaluate_into<D: Density>(
         &mut self,
         dome: &Hemisphere,
@@ -191,8 +192,11 @@ impl SwarmEvaluator {
         what: Derivatives,
         out: &mut SwarmEvaluation,
     ) -> Result<(), CoverageError> {
-        dome.validate()?;
-        self.cells_into(dome, positions, &mut out.cells)?;
+        let built = dome.validate().and_then(|()| self.cells_into(dome, positions, &mut out.cells));
+        if let Err(e) = built {
+            out.integrals.clear();
+            return Err(e);
+        }
         let frozen = density.freeze(dome.radius, t);
         let cfg = self.cfg;
         let cells = &out.cells;
@@ -303,7 +307,9 @@ impl SwarmEvaluation {
     }
 
     /// (I − ∂C/∂P) y = w by LU with partial pivoting, for swarms of at most
-    /// [`DENSE_SOLVE_MAX`] agents; `None` when larger, singular, or not accurate to 1e-8.
+    /// [`DENSE_SOLVE_MAX`] agents; `None` when larger, singular, not accurate to 1e-8,
+    /// or nearly singular (‖y‖ > [`DENSE_SOLVE_GAIN`]·‖w‖: LU's residual is small even
+    /// then, but y is dominated by a near-null direction and the law is undefined).
     fn solve_dense(&self, w: &[Vec3]) -> Option<Vec<Vec3>> {
         let n = self.integrals.len();
         if n > DENSE_SOLVE_MAX || w.len() != n {
@@ -324,9 +330,10 @@ impl SwarmEvaluation {
         let b = nalgebra::DVector::from_iterator(3 * n, w.iter().flat_map(|v| [v.x, v.y, v.z]));
         let y = a.clone().lu().solve(&b)?;
         let residual = (&a * &y - &b).norm();
-        // NaN (a singular factor) fails the test too
+        // NaN (a singular factor) fails these tests too
         let accurate = residual <= 1e-8 * b.norm();
-        if !accurate {
+        let bounded = y.norm() <= DENSE_SOLVE_GAIN * b.norm();
+        if !(accurate && bounded) {
             return None;
         }
         Some((0..n).map(|i| Vec3::new(y[3 * i], y[3 * i + 1], y[3 * i + 2])).collect())
@@ -334,8 +341,10 @@ impl SwarmEvaluation {
 }
 
 /// Largest swarm whose centralized system is solved directly when BiCGSTAB fails
-/// (3N unknowns: 1,500 × 1,500 is ~1 s of LU here).
-const DENSE_SOLVE_MAX: usize = 500;
+/// (3N unknowns: 900 × 900, ~0.2 s of LU and 13 MB here).
+const DENSE_SOLVE_MAX: usize = 300;
+/// Largest ‖y‖/‖w‖ accepted from the direct solve.
+const DENSE_SOLVE_GAIN: f64 = 1e3;
 
 fn add(a: &[Vec3], b: &[Vec3]) -> Vec<Vec3> {
     a.iter().zip(b).map(|(x, y)| x + y).collect()
