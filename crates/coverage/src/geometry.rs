@@ -240,7 +240,8 @@ impl Kernel {
 }
 
 impl Kernel {
-    /// Largest sin²θ for which [`Kernel::with_terms`] uses the series (θ ≈ 17.5°).
+    /// Largest sin²θ for which `Kernel::with_terms` (the tests' scalar reference) uses
+    /// the series (θ ≈ 17.5°).
     pub const SERIES_MAX_SIN2: f64 = SERIES_MAX_SIN2;
 
     /// The first `terms` coefficients cₙ of asin(y)/y = Σ cₙ y²ⁿ.

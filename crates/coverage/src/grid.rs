@@ -10,7 +10,7 @@ use crate::geometry::Vec3;
 pub(crate) struct UnitGrid {
     dim: usize,
     inv_h: f64,
-    /// start[b]..start[b+1] index `order` for bin b.
+    /// `start[b]..start[b+1]` index `order` for bin b.
     start: Vec<u32>,
     order: Vec<u32>,
 }

@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, MAX_NODES, Plan, QuadratureConfig, Region, Smoothness, TrustedRule,
-    geometry_envelope, integrate_arc, integrate_regions, trusted_arc,
+    Integrand, MAX_NODES, Plan, QuadratureConfig, Region, geometry_envelope, half_det,
+    integrate_arc, integrate_regions,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -127,8 +127,8 @@ struct AreaIntegrand<'a, F> {
     /// The parts of the integrand the law needs (∂φ/∂t for TVD laws, the Jacobian's for
     /// D1/Dn/C) and whether the kernels need their closed forms (cells over 17.5°).
     parts: nodes::AreaParts,
-    /// Tolerance of the a-priori rule choice ([`TrustedRule`]); `None` (reference runs
-    /// below 1e-11) always uses the pair and its error estimate.
+    /// Tolerance of the a-priori rule choice ([`crate::quadrature::TrustedRule`]);
+    /// `None` (reference runs below 1e-11) always uses the pair and its error estimate.
     trust_tol: Option<f64>,
     /// Terms of the kernel series for this cell ([`Kernel::terms_for`]).
     series_terms: usize,
@@ -171,12 +171,7 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
     }
 
     fn plan(&self, points: &[Vec3], size: f64) -> Plan {
-        let smoothness = Smoothness::of(self.features, points, size);
-        Plan {
-            must_split: smoothness.unresolved,
-            rule: self.trust_tol.and_then(|tol| TrustedRule::for_region(&smoothness, tol)),
-            arc: false,
-        }
+        Plan::a_priori(self.features, points, size, self.trust_tol, false)
     }
 
     /// Over a floor the integrand contains the geometry alone (floor × kernels), on which
@@ -189,9 +184,8 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         if self.floor <= 0.0 {
             return 0.0;
         }
-        // det(a, b, c)/2: below the spherical area (by O(size²)), a lower bound is enough
-        let area = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0]))).abs();
-        geometry_envelope(size) * self.floor * area
+        // a lower bound of the spherical area is enough
+        geometry_envelope(size) * self.floor * half_det(tri).abs()
     }
 }
 
@@ -246,12 +240,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     }
 
     fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
-        let smoothness = Smoothness::of(self.features, ends, size);
-        Plan {
-            must_split: smoothness.unresolved,
-            rule: None,
-            arc: self.trust_tol.is_some_and(|tol| trusted_arc(&smoothness, tol)),
-        }
+        Plan::a_priori(self.features, ends, size, self.trust_tol, true)
     }
 }
 

@@ -1,9 +1,10 @@
 //! The per-node integrands of [`crate::integrals`], laid out as structure-of-arrays
 //! chunks so that the loops have no branch and vectorize.
 //!
-//! The kernels are those of [`Kernel::with_terms`]: on a cell under 17.5° (every cell of
-//! N ≳ 30) every node has sin²θ < [`Kernel::SERIES_MAX_SIN2`] and the series alone is
-//! used (no atan, no division): k = Σ cₙ xⁿ with x = ‖v‖², θ = ‖v‖k, dk/ds = −2s dk/dx.
+//! The kernels are those of `Kernel::with_terms` (the tests' scalar reference): on a
+//! cell under 17.5° (every cell of N ≳ 30) every node has sin²θ <
+//! [`Kernel::SERIES_MAX_SIN2`] and the series alone is used (no atan, no division):
+//! k = Σ cₙ xⁿ with x = ‖v‖², θ = ‖v‖k, dk/ds = −2s dk/dx.
 //! On larger cells the closed forms are computed too and picked per lane. h = s k and
 //! dh/ds = k + s dk/ds. The values and the order of the sums are fixed, so results do not
 //! depend on the vector width.
@@ -52,7 +53,8 @@ impl Chunk {
 
     /// s = u·site, v = u − s·site and the kernels θ, k, dk/ds (see [`Kernel`]): by the
     /// series with `terms` terms, and, when `exact`, by atan and division for every lane
-    /// outside the series' range (selected per lane, as [`Kernel::with_terms`] does).
+    /// outside the series' range (selected per lane, as the tests' scalar reference
+    /// `Kernel::with_terms` does).
     #[inline(always)]
     fn kernels(&self, site: &Vec3, terms: usize, exact: bool) -> Kernels {
         let mut out = Kernels::default();

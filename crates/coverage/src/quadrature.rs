@@ -6,9 +6,9 @@
 //! the same corners: x(λ) = λ₀a + λ₁b + λ₂c, u = x/‖x‖, dΩ = det(a, b, c)/‖x‖³ dλ₁dλ₂.
 //!
 //! * **A priori.** Where the integrand's smoothness is known (the density's hot spots,
-//!   see [`Smoothness`]), a single rule is used when its measured error model is
+//!   see `Smoothness`), a single rule is used when its measured error model is
 //!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 16-point
-//!   degree-8 rule of Dunavant (1985) ([`TrustedRule`]); Gauss–Legendre 5 on arcs.
+//!   degree-8 rule of Dunavant (1985) (`TrustedRule`); Gauss–Legendre 5 on arcs.
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
 //!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
 //!   share of the tolerance are split in four at the edge midpoints (exactly tiling the
@@ -214,6 +214,35 @@ pub(crate) struct Plan {
     pub arc: bool,
 }
 
+impl Plan {
+    /// The a-priori model's plan for a triangle, or for an arc when `arc`: split near an
+    /// unresolved feature, and the rule to trust at tolerance `trust_tol` (`None`: the
+    /// adaptive rules always).
+    pub(crate) fn a_priori(
+        features: &[DensityFeature],
+        points: &[Vec3],
+        size: f64,
+        trust_tol: Option<f64>,
+        arc: bool,
+    ) -> Plan {
+        let smoothness = Smoothness::of(features, points, size);
+        let trusted_triangle = |t| TrustedRule::for_region(&smoothness, t);
+        Plan {
+            must_split: smoothness.unresolved,
+            rule: if arc { None } else { trust_tol.and_then(trusted_triangle) },
+            arc: arc && trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
+        }
+    }
+}
+
+/// det(a, b, c)/2 of a triangle of unit vectors, as a·((b−a)×(c−a))/2: the differences
+/// keep full relative accuracy on tiny triangles, where b×c of nearly parallel unit
+/// vectors would cancel. The radially projected rules' area factor; below the spherical
+/// area by O(size²).
+pub(crate) fn half_det(tri: &[Vec3; 3]) -> f64 {
+    0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])))
+}
+
 /// A single rule trusted a priori, without an error estimate, on a region that is small
 /// against the integrand's local length scales (see [`Smoothness`]). With that ratio
 /// ρ, the relative error of the degree-d rule is modelled as C_d ρ^(d+1); the constants
@@ -356,9 +385,7 @@ fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
 }
 
 fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f: &F) -> [f64; K] {
-    // a·(b×c) = a·((b−a)×(c−a)): the differences keep full relative accuracy on tiny
-    // triangles, where b×c of nearly parallel unit vectors would cancel.
-    let half_det = 0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])));
+    let half_det = half_det(tri);
     let mut us = [Vec3::zeros(); MAX_NODES];
     let mut weights = [0.0; MAX_NODES];
     debug_assert!(rule.len() <= MAX_NODES, "a rule with more than MAX_NODES nodes");
@@ -446,8 +473,8 @@ impl Ord for ByError {
 /// Globally adaptive ∫ f dΩ over a set of spherical triangles: always split the
 /// triangle with the largest estimated error (forced ones first) until the total
 /// estimate is within `tol`, no triangle may be split further (`max_depth`), or
-/// `max_regions` triangles have been added by error-driven splits. Returns the integral and the number of
-/// triangles evaluated.
+/// `max_regions` triangles have been added by error-driven splits. Returns the integral
+/// and the number of triangles evaluated.
 pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
     mut regions: Vec<Region<K>>,
     f: &F,
