@@ -302,7 +302,8 @@ impl GeodesicCell {
         let mut k = 0;
         while self.vertices.len() > 3 && k < self.vertices.len() {
             let next = (k + 1) % self.vertices.len();
-            if (self.vertices[k] - self.vertices[next]).norm() < MERGE_EPS {
+            // squared: no square root per vertex
+            if (self.vertices[k] - self.vertices[next]).norm_squared() < MERGE_EPS * MERGE_EPS {
                 self.vertices.remove(k);
                 self.boundaries.remove(k);
                 self.normals.remove(k);

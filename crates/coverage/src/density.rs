@@ -19,6 +19,35 @@ use crate::cell::GeodesicCell;
 use crate::error::{CoverageError, check_positive};
 use crate::geometry::{Spherical, Vec3, angle_between, theta_over_sin_given};
 
+/// Points per [`Lanes`]: two AVX2 vectors of f64.
+pub const LANES: usize = 8;
+
+/// Up to [`LANES`] unit vectors as structure-of-arrays lanes, the unit of the
+/// quadrature's vectorized node loops ([`FrozenDensity::sample_lanes`]). Lanes past
+/// `len` hold +z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lanes {
+    pub x: [f64; LANES],
+    pub y: [f64; LANES],
+    pub z: [f64; LANES],
+    pub len: usize,
+}
+
+impl Lanes {
+    /// The first [`LANES`] of `us` (fewer if shorter).
+    #[inline(always)]
+    pub fn load(us: &[Vec3]) -> Self {
+        let len = us.len().min(LANES);
+        let mut padded = [Vec3::z(); LANES];
+        padded[..len].copy_from_slice(&us[..len]);
+        let mut lanes = Lanes { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES], len };
+        for (i, u) in padded.iter().enumerate() {
+            (lanes.x[i], lanes.y[i], lanes.z[i]) = (u.x, u.y, u.z);
+        }
+        lanes
+    }
+}
+
 /// φ and ∂φ/∂t at one point, both multiplied by the same factor e^(−ln_scale).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DensitySample {
@@ -86,13 +115,38 @@ pub trait FrozenDensity: Sync {
         }
     }
 
+    /// [`FrozenDensity::sample`] at the unit vectors of `lanes`, as (values, rates);
+    /// rates are 0 unless `with_rate`. Lanes past `lanes.len` hold +z and give finite
+    /// values that the caller ignores. Override for a branch-free body that vectorizes.
+    #[inline(always)]
+    fn sample_lanes(
+        &self,
+        lanes: &Lanes,
+        ln_scale: f64,
+        with_rate: bool,
+    ) -> ([f64; LANES], [f64; LANES]) {
+        let (mut values, mut rates) = ([0.0; LANES], [0.0; LANES]);
+        for i in 0..LANES {
+            let u = Vec3::new(lanes.x[i], lanes.y[i], lanes.z[i]);
+            if with_rate {
+                let d = self.sample(&u, ln_scale);
+                (values[i], rates[i]) = (d.value, d.rate);
+            } else {
+                values[i] = self.value(&u, ln_scale);
+            }
+        }
+        (values, rates)
+    }
+
     /// For one cell: ln of an upper bound of φ over it (so that scaled values are ≤ 1,
-    /// and not below e^-30 everywhere), and the narrow features (hot spots) that matter
-    /// inside it, which the quadrature resolves to their width before trusting its error
-    /// estimate (the list may be more inclusive than needed). The default, (0, none),
-    /// suits densities of moderate range without narrow features.
-    fn scale_and_features(&self, _cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
-        (0.0, Vec::new())
+    /// and not below e^-30 everywhere), returned, and the narrow features (hot spots)
+    /// that matter inside it, written over `features`, which the quadrature resolves to
+    /// their width before trusting its error estimate (the list may be more inclusive
+    /// than needed). The default, 0 and none, suits densities of moderate range without
+    /// narrow features.
+    fn scale_and_features(&self, _cell: &GeodesicCell, features: &mut Vec<DensityFeature>) -> f64 {
+        features.clear();
+        0.0
     }
 }
 
@@ -280,9 +334,6 @@ struct FrozenHotspot {
     inv_sigma2: f64,
 }
 
-/// Nodes per structure-of-arrays chunk in [`FrozenField::sample_many`].
-const NODE_CHUNK: usize = 8;
-
 /// [`DensityField`] frozen at (r, t).
 #[derive(Debug, Clone)]
 pub struct FrozenField {
@@ -346,92 +397,108 @@ impl FrozenDensity for FrozenField {
         values: &mut [f64],
         rates: &mut [f64],
     ) {
-        let mut n = us.len().min(values.len());
-        let floor = crate::fastmath::exp(self.ln_floor - ln_scale);
-        values[..n].fill(floor);
-        if with_rate {
-            n = n.min(rates.len());
-            rates[..n].fill(0.0);
-        }
-        // Chunks of structure-of-arrays nodes: the loops below have no branch and
-        // vectorize (see `crate::simd`).
-        for from in (0..n).step_by(NODE_CHUNK) {
-            let to = (from + NODE_CHUNK).min(n);
-            let (chunk, values) = (&us[from..to], &mut values[from..to]);
-            let m = chunk.len();
-            let (mut x, mut y, mut z) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK], [1.0; NODE_CHUNK]);
-            for (i, u) in chunk.iter().enumerate() {
-                (x[i], y[i], z[i]) = (u.x, u.y, u.z);
-            }
-            for h in &self.hotspots {
-                let shift = h.ln_amplitude - ln_scale;
-                let c = h.center;
-                let (mut e, mut k) = ([0.0; NODE_CHUNK], [0.0; NODE_CHUNK]);
-                for i in 0..NODE_CHUNK {
-                    let (cx, cy, cz) =
-                        (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
-                    let sin = (cx * cx + cy * cy + cz * cz).sqrt();
-                    let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
-                    let theta = crate::fastmath::angle_of_norm(sin, cos);
-                    e[i] = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
-                    // θ/sinθ for eq 29 (in this loop even without the rate: a second
-                    // pass over the lanes costs more than the division)
-                    k[i] = theta_over_sin_given(theta, sin);
-                }
-                for (v, e) in values.iter_mut().zip(&e[..m]) {
-                    *v += e;
-                }
-                if with_rate {
-                    // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
-                    let d = h.center_rate;
-                    for (i, r) in rates[from..to].iter_mut().enumerate() {
-                        let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
-                        *r += e[i] * (2.0 * h.inv_sigma2 * k[i] * along + h.amplitude_rate);
-                    }
-                }
+        let n = us.len().min(values.len());
+        let n_rates = if with_rate { n.min(rates.len()) } else { 0 };
+        for from in (0..n).step_by(LANES) {
+            let lanes = Lanes::load(&us[from..n.min(from + LANES)]);
+            let (v, r) = self.sample_lanes(&lanes, ln_scale, with_rate);
+            let to = n.min(from + LANES);
+            values[from..to].copy_from_slice(&v[..to - from]);
+            if from < n_rates {
+                let to = n_rates.min(from + LANES);
+                rates[from..to].copy_from_slice(&r[..to - from]);
             }
         }
+    }
+
+    // always, as `sample_many`
+    #[inline(always)]
+    fn sample_lanes(
+        &self,
+        lanes: &Lanes,
+        ln_scale: f64,
+        with_rate: bool,
+    ) -> ([f64; LANES], [f64; LANES]) {
+        let (x, y, z) = (&lanes.x, &lanes.y, &lanes.z);
+        let mut values = [crate::fastmath::exp(self.ln_floor - ln_scale); LANES];
+        let mut rates = [0.0; LANES];
+        // no branch per lane: the loops vectorize (see `crate::simd`)
+        for h in &self.hotspots {
+            let shift = h.ln_amplitude - ln_scale;
+            let c = h.center;
+            let (mut e, mut k) = ([0.0; LANES], [0.0; LANES]);
+            for i in 0..LANES {
+                let (cx, cy, cz) =
+                    (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
+                let sin = (cx * cx + cy * cy + cz * cz).sqrt();
+                let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
+                let theta = crate::fastmath::angle_of_norm(sin, cos);
+                e[i] = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
+                // θ/sinθ for eq 29 (in this loop even without the rate: a second
+                // pass over the lanes costs more than the division)
+                k[i] = theta_over_sin_given(theta, sin);
+            }
+            for i in 0..LANES {
+                values[i] += e[i];
+            }
+            if with_rate {
+                // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
+                let d = h.center_rate;
+                for i in 0..LANES {
+                    let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
+                    rates[i] += e[i] * (2.0 * h.inv_sigma2 * k[i] * along + h.amplitude_rate);
+                }
+            }
+        }
+        (values, rates)
     }
 
     /// One pass: each hot spot's distance to the cell is bounded below by its distance
     /// to the site minus the security angle R — exact enough when that bound is within
     /// e^30 of φ at the site, else the exact distance to the polygon is computed.
-    fn scale_and_features(&self, cell: &GeodesicCell) -> (f64, Vec<DensityFeature>) {
+    fn scale_and_features(&self, cell: &GeodesicCell, features: &mut Vec<DensityFeature>) -> f64 {
         let reach = cell.security_angle();
-        let nearest: Vec<f64> = self
-            .hotspots
-            .iter()
-            .map(|h| {
-                let d_site = angle_between(cell.site(), &h.center);
-                let d_low = (d_site - reach).max(0.0);
-                if (d_site * d_site - d_low * d_low) * h.inv_sigma2 <= 30.0 {
-                    d_low
-                } else {
-                    cell.angular_distance_to(&h.center)
-                }
-            })
-            .collect();
+        let nearest = |h: &FrozenHotspot| {
+            let d_site = angle_between(cell.site(), &h.center);
+            let d_low = (d_site - reach).max(0.0);
+            if (d_site * d_site - d_low * d_low) * h.inv_sigma2 <= 30.0 {
+                d_low
+            } else {
+                cell.angular_distance_to(&h.center)
+            }
+        };
+        // the first few distances are kept (no allocation); the rest are recomputed
+        let mut kept = [0.0; KEPT_DISTANCES];
+        for (d, h) in kept.iter_mut().zip(&self.hotspots) {
+            *d = nearest(h);
+        }
+        let distance =
+            |k: usize, h: &FrozenHotspot| kept.get(k).copied().unwrap_or_else(|| nearest(h));
         let ln_peak = |h: &FrozenHotspot, d: f64| h.ln_amplitude - d * d * h.inv_sigma2;
         let ln_scale = self
             .hotspots
             .iter()
-            .zip(&nearest)
-            .fold(self.ln_floor, |acc, (h, &d)| acc.max(ln_peak(h, d)));
-        let features = self
-            .hotspots
-            .iter()
-            .zip(&nearest)
-            .filter(|(h, d)| ln_peak(h, **d) > ln_scale - FEATURE_RANGE)
-            .map(|(h, _)| DensityFeature {
-                center: h.center,
-                width: h.inv_sigma2.sqrt().recip(),
-                // ln_floor = −∞ without a floor
-                ln_peak_over_floor: h.ln_amplitude - self.ln_floor,
-            })
-            .collect();
-        (ln_scale, features)
+            .enumerate()
+            .fold(self.ln_floor, |acc, (k, h)| acc.max(ln_peak(h, distance(k, h))));
+        features.clear();
+        features.extend(
+            self.hotspots
+                .iter()
+                .enumerate()
+                .filter(|&(k, h)| ln_peak(h, distance(k, h)) > ln_scale - FEATURE_RANGE)
+                .map(|(_, h)| DensityFeature {
+                    center: h.center,
+                    width: h.inv_sigma2.sqrt().recip(),
+                    // ln_floor = −∞ without a floor
+                    ln_peak_over_floor: h.ln_amplitude - self.ln_floor,
+                }),
+        );
+        ln_scale
     }
 }
+
+/// Hot spots whose distance to a cell [`FrozenField::scale_and_features`] keeps.
+const KEPT_DISTANCES: usize = 8;
 
 #[cfg(test)]
 mod tests {

@@ -37,12 +37,12 @@ use std::f64::consts::FRAC_PI_2;
 use serde::Serialize;
 
 use crate::cell::{Boundary, GeodesicCell};
-use crate::density::{Density, DensityFeature, FrozenDensity};
+use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, MAX_NODES, Plan, QuadratureConfig, Region, geometry_envelope, half_det,
-    integrate_arc, integrate_regions,
+    Integrand, Plan, QuadratureConfig, Region, geometry_envelope, half_det, integrate_arc,
+    integrate_regions,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -192,20 +192,23 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
 impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
     #[inline(always)]
     fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
-        let count = us.len().min(MAX_NODES);
-        let (mut phi, mut rate) = ([0.0; MAX_NODES], [0.0; MAX_NODES]);
-        self.density.sample_many(
-            &us[..count],
-            self.ln_scale,
-            self.parts.rate,
-            &mut phi[..count],
-            &mut rate[..count],
-        );
-        for c in 0..count.div_ceil(nodes::CHUNK) {
-            let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &rate);
+        for (us, weights) in us.chunks(nodes::CHUNK).zip(weights.chunks(nodes::CHUNK)) {
+            let lanes = Lanes::load(us);
+            let (phi, rate) = self.density.sample_lanes(&lanes, self.ln_scale, self.parts.rate);
+            let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &rate);
             nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
         }
     }
+}
+
+/// Up to [`nodes::CHUNK`] weights as lanes (0 past the end).
+#[inline(always)]
+fn lane_weights(weights: &[f64]) -> [f64; nodes::CHUNK] {
+    let mut out = [0.0; nodes::CHUNK];
+    for (o, w) in out.iter_mut().zip(weights) {
+        *o = *w;
+    }
+    out
 }
 
 struct ArcIntegrand<'a, F> {
@@ -247,19 +250,11 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
     #[inline(always)]
     fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
-        let count = us.len().min(MAX_NODES);
-        let mut phi = [0.0; MAX_NODES];
-        let mut unused = [0.0; MAX_NODES];
-        self.density.sample_many(
-            &us[..count],
-            self.ln_scale,
-            false,
-            &mut phi[..count],
-            &mut unused[..count],
-        );
-        for c in 0..count.div_ceil(nodes::CHUNK) {
-            let chunk = nodes::Chunk::load(c, &us[..count], weights, &phi, &unused);
-            let (site, neighbour, terms) = (&self.site, &self.neighbour, self.series_terms);
+        let (site, neighbour, terms) = (&self.site, &self.neighbour, self.series_terms);
+        for (us, weights) in us.chunks(nodes::CHUNK).zip(weights.chunks(nodes::CHUNK)) {
+            let lanes = Lanes::load(us);
+            let (phi, unused) = self.density.sample_lanes(&lanes, self.ln_scale, false);
+            let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &unused);
             nodes::accumulate_arc(&chunk, site, neighbour, terms, self.exact, acc);
         }
     }
@@ -288,16 +283,18 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
     }
 }
 
-/// Split fan triangles until every edge is at most `MAX_TRIANGLE_EDGE`.
-fn fan_triangles(cell: &GeodesicCell) -> Vec<[Vec3; 3]> {
+/// The fan triangles (site, v_k, v_k+1) into `out`, split until every edge is at most
+/// `MAX_TRIANGLE_EDGE`.
+fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) {
     let site = *cell.site();
     let verts = cell.vertices();
-    let mut todo: Vec<[Vec3; 3]> =
-        (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]).collect();
+    out.clear();
+    let fan = (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]);
     if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
-        return todo; // every edge is at most 2R: nothing to split
+        out.extend(fan); // every edge is at most 2R: nothing to split
+        return;
     }
-    let mut out = Vec::with_capacity(verts.len());
+    let mut todo: Vec<[Vec3; 3]> = fan.collect();
     while let Some(t) = todo.pop() {
         let longest = [(0, 1), (1, 2), (2, 0)]
             .iter()
@@ -311,7 +308,19 @@ fn fan_triangles(cell: &GeodesicCell) -> Vec<[Vec3; 3]> {
             out.push(t);
         }
     }
-    out
+}
+
+/// Per-thread buffers of [`integrate_frozen`], kept between cells so that a swarm's
+/// cells allocate nothing but their results.
+#[derive(Default)]
+struct CellScratch {
+    features: Vec<DensityFeature>,
+    triangles: Vec<[Vec3; 3]>,
+    regions: Vec<Region<AREA_K>>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<CellScratch> = std::cell::RefCell::default();
 }
 
 /// Integrate one cell (eqs 11–15, 21–26) at time `t`.
@@ -334,9 +343,26 @@ pub fn integrate_frozen<F: FrozenDensity>(
     what: Derivatives,
     cfg: &QuadratureConfig,
 ) -> CellIntegrals {
+    // taken, not borrowed: nothing is held across the work below
+    let mut scratch = SCRATCH.with(|s| s.take());
+    let out = integrate_with(dome, cell, density, what, cfg, &mut scratch);
+    SCRATCH.with(|s| *s.borrow_mut() = scratch);
+    out
+}
+
+fn integrate_with<F: FrozenDensity>(
+    dome: &Hemisphere,
+    cell: &GeodesicCell,
+    density: &F,
+    what: Derivatives,
+    cfg: &QuadratureConfig,
+    scratch: &mut CellScratch,
+) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let (ln_scale, features) = density.scale_and_features(cell);
+    let CellScratch { features, triangles, regions } = scratch;
+    let ln_scale = density.scale_and_features(cell, features);
+    let features = &features[..];
     let size = cell.security_angle().max(1e-12);
     // every point of the cell is within `size` of the site
     let sin2_max = size.min(FRAC_PI_2).sin().powi(2);
@@ -346,7 +372,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
         ln_scale,
         inv_size: 1.0 / size,
         offset: Vec3::zeros(),
-        features: &features,
+        features,
         parts: nodes::AreaParts {
             rate: what >= Derivatives::Time,
             jacobian: what == Derivatives::Full,
@@ -359,8 +385,9 @@ pub fn integrate_frozen<F: FrozenDensity>(
     };
 
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
-    let regions: Vec<Region<AREA_K>> =
-        fan_triangles(cell).into_iter().map(|t| Region::new(t, 0, cfg.max_depth, &f)).collect();
+    fan_triangles(cell, triangles);
+    regions.clear();
+    regions.extend(triangles.iter().map(|t| Region::new(*t, 0, cfg.max_depth, &f)));
     let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
     let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
     if mass_est > DEGENERATE_MASS_RATIO * plain_est {
@@ -400,7 +427,7 @@ pub fn integrate_frozen<F: FrozenDensity>(
                 neighbour: nb.unit,
                 density,
                 ln_scale,
-                features: &features,
+                features,
                 trust_tol: f.trust_tol,
                 series_terms: f.series_terms,
                 exact: f.parts.exact,

@@ -12,10 +12,11 @@
 // Lane loops index several structure-of-arrays columns in step.
 #![allow(clippy::needless_range_loop)]
 
+use crate::density::Lanes;
 use crate::geometry::{Kernel, Vec3, kernel_dk_given, theta_over_sin_given};
 
 /// Nodes per chunk: two AVX2 vectors, four SSE2 ones.
-pub(crate) const CHUNK: usize = 8;
+pub(crate) const CHUNK: usize = crate::density::LANES;
 
 /// Σ of one chunk in a fixed order (a tree, as a vector unit would add it).
 #[inline(always)]
@@ -37,16 +38,35 @@ pub(crate) struct Chunk {
 
 impl Chunk {
     /// Chunk `c` of the nodes `us`, with φ·w and ∂φ/∂t·w from `phi`, `rate` and `weights`.
-    #[inline(always)]
+    #[cfg(test)]
     pub fn load(c: usize, us: &[Vec3], weights: &[f64], phi: &[f64], rate: &[f64]) -> Self {
-        // padding lanes: a unit vector (finite kernels whatever the site) of weight zero
-        let mut chunk = Chunk { z: [1.0; CHUNK], ..Chunk::default() };
-        let from = c * CHUNK;
-        let to = (from + CHUNK).min(us.len()).min(weights.len()).min(phi.len()).min(rate.len());
-        for (i, k) in (from..to).enumerate() {
-            (chunk.x[i], chunk.y[i], chunk.z[i]) = (us[k].x, us[k].y, us[k].z);
-            chunk.phi[i] = phi[k] * weights[k];
-            chunk.rate[i] = rate[k] * weights[k];
+        let from = (c * CHUNK).min(us.len());
+        let lanes = Lanes::load(&us[from..]);
+        let at = |v: &[f64]| {
+            let mut out = [0.0; CHUNK];
+            for (o, x) in out.iter_mut().zip(v.iter().skip(from)) {
+                *o = *x;
+            }
+            out
+        };
+        Chunk::weighted(&lanes, &at(weights), &at(phi), &at(rate))
+    }
+
+    /// The nodes of `lanes` with φ·w and ∂φ/∂t·w from their `weights`, `phi`, `rate`;
+    /// lanes past `lanes.len` get φ·w = ∂φ/∂t·w = 0 (whatever φ is there).
+    #[inline(always)]
+    pub fn weighted(
+        lanes: &Lanes,
+        weights: &[f64; CHUNK],
+        phi: &[f64; CHUNK],
+        rate: &[f64; CHUNK],
+    ) -> Self {
+        let mut chunk = Chunk { x: lanes.x, y: lanes.y, z: lanes.z, ..Chunk::default() };
+        for i in 0..CHUNK {
+            // a bit mask rather than a select (φ may be infinite past the end)
+            let keep = if i < lanes.len { u64::MAX } else { 0 };
+            chunk.phi[i] = f64::from_bits((phi[i] * weights[i]).to_bits() & keep);
+            chunk.rate[i] = f64::from_bits((rate[i] * weights[i]).to_bits() & keep);
         }
         chunk
     }

@@ -476,7 +476,7 @@ impl Ord for ByError {
 /// `max_regions` triangles have been added by error-driven splits. Returns the integral
 /// and the number of triangles evaluated.
 pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
-    mut regions: Vec<Region<K>>,
+    regions: &mut Vec<Region<K>>,
     f: &F,
     tol: f64,
     max_depth: u32,
@@ -484,7 +484,7 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
 ) -> ([f64; K], usize) {
     let mut evaluated = regions.len();
     let (mut total_err, mut forced) = (0.0, 0usize);
-    for r in &regions {
+    for r in regions.iter() {
         let e = r.error(f);
         if e.is_finite() {
             total_err += e;
@@ -501,7 +501,7 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
     };
     if forced == 0 && total_err <= tol {
         let mut acc = [0.0; K];
-        for r in &regions {
+        for r in regions.iter() {
             axpy(&mut acc, 1.0, &r.high);
         }
         return (acc, evaluated);
@@ -541,7 +541,7 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         }
         evaluated += 4;
     }
-    (sum_values(&regions, &alive), evaluated)
+    (sum_values(regions, &alive), evaluated)
 }
 
 /// ∫ f dΩ over one spherical triangle (counter-clockwise unit vectors) to an absolute
@@ -553,7 +553,7 @@ pub(crate) fn integrate_triangle<const K: usize, F: Integrand<K>>(
     tol: f64,
     max_depth: u32,
 ) -> ([f64; K], usize) {
-    integrate_regions(vec![Region::new(tri, 0, max_depth, f)], f, tol, max_depth, usize::MAX)
+    integrate_regions(&mut vec![Region::new(tri, 0, max_depth, f)], f, tol, max_depth, usize::MAX)
 }
 
 /// ∫ f dα along the minor great-circle arc from `a` to `b` (unit vectors), adaptively

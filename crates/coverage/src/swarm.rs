@@ -90,14 +90,34 @@ pub(crate) fn cell_from_grid(
 ) -> Result<f64, CoverageError> {
     let site = units[i];
     cell.reset(i as u32, site);
-    let mut shell = Vec::with_capacity(32);
+    // a per-thread buffer, taken (not borrowed) for the duration
+    let mut shell = SHELL.with(|s| s.take());
+    let result = grow_cell(grid, units, i, start, cell, &mut shell);
+    SHELL.with(|s| *s.borrow_mut() = shell);
+    result
+}
+
+thread_local! {
+    /// Candidates of [`cell_from_grid`], kept between cells.
+    static SHELL: std::cell::RefCell<Vec<(u32, f64)>> = std::cell::RefCell::default();
+}
+
+fn grow_cell(
+    grid: &UnitGrid,
+    units: &[Vec3],
+    i: usize,
+    start: f64,
+    cell: &mut GeodesicCell,
+    shell: &mut Vec<(u32, f64)>,
+) -> Result<f64, CoverageError> {
+    let site = units[i];
     let (mut inner, mut outer) = (-1.0, start.min(2.0));
     loop {
         shell.clear();
-        grid.shell(units, &site, inner, outer, &mut shell);
+        grid.shell(units, &site, inner, outer, shell);
         shell.sort_by(|a, b| a.1.total_cmp(&b.1));
         let mut needed = cell.cutting_chord();
-        for &(j, chord2) in &shell {
+        for &(j, chord2) in shell.iter() {
             if chord2 > needed * needed {
                 break; // sorted: no farther candidate can cut the cell
             }

@@ -1,4 +1,5 @@
-//! Smallest distance between two drones, in O(N) expected time with a uniform grid.
+//! Smallest distance between two drones, in O(N) expected time with a uniform grid
+//! (cells compared in parallel).
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -47,35 +48,72 @@ fn brute_force(points: &[Vec3]) -> f64 {
     best.sqrt()
 }
 
+/// Cell offsets of the forward half of a cell's 26 neighbours: each pair of adjacent
+/// cells is visited once, from the lower of the two.
+const FORWARD: [(i64, i64, i64); 13] = [
+    (0, 0, 1),
+    (0, 1, -1),
+    (0, 1, 0),
+    (0, 1, 1),
+    (1, -1, -1),
+    (1, -1, 0),
+    (1, -1, 1),
+    (1, 0, -1),
+    (1, 0, 0),
+    (1, 0, 1),
+    (1, 1, -1),
+    (1, 1, 0),
+    (1, 1, 1),
+];
+
+type CellKey = (i64, i64, i64);
+
 /// The smallest distance if some pair is closer than `h`.
+///
+/// The points are sorted by grid cell (runs of one flat array, no list per cell), and
+/// each occupied cell is compared with itself and its forward neighbours, the cells
+/// in parallel. The minimum does not depend on the order, so the result is exact and
+/// deterministic.
 fn grid_search(points: &[Vec3], lo: &Vec3, h: f64) -> Option<f64> {
-    let key = |p: &Vec3| -> (i64, i64, i64) {
+    let key = |p: &Vec3| -> CellKey {
         let q = (p - lo) / h;
         (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
     };
-    let mut grid: HashMap<(i64, i64, i64), Vec<usize>, BuildHasherDefault<CellHasher>> =
-        HashMap::with_capacity_and_hasher(points.len(), Default::default());
-    for (i, p) in points.iter().enumerate() {
-        grid.entry(key(p)).or_default().push(i);
+    let mut sorted: Vec<(CellKey, u32)> =
+        points.iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect();
+    sorted.sort_unstable();
+    // runs of equal keys: cell -> [start, end) in `sorted`
+    let mut runs: Vec<(CellKey, usize, usize)> = Vec::new();
+    for (at, (k, _)) in sorted.iter().enumerate() {
+        match runs.last_mut() {
+            Some((last, _, end)) if last == k => *end = at + 1,
+            _ => runs.push((*k, at, at + 1)),
+        }
     }
-    let mut best = f64::INFINITY;
-    for (i, p) in points.iter().enumerate() {
-        let (kx, ky, kz) = key(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(bucket) = grid.get(&(kx + dx, ky + dy, kz + dz)) {
-                        for &j in bucket {
-                            if j < i {
-                                best = best.min((points[i] - points[j]).norm_squared());
-                            }
-                        }
+    let mut cells: HashMap<CellKey, (usize, usize), BuildHasherDefault<CellHasher>> =
+        HashMap::with_capacity_and_hasher(runs.len(), Default::default());
+    cells.extend(runs.iter().map(|&(k, start, end)| (k, (start, end))));
+    let at = |k: usize| &points[sorted[k].1 as usize];
+    let closest_from = |&(k, start, end): &(CellKey, usize, usize)| {
+        let mut best = f64::INFINITY;
+        for a in start..end {
+            for b in a + 1..end {
+                best = best.min((at(a) - at(b)).norm_squared());
+            }
+        }
+        for (dx, dy, dz) in FORWARD {
+            if let Some(&(from, to)) = cells.get(&(k.0 + dx, k.1 + dy, k.2 + dz)) {
+                for a in start..end {
+                    for b in from..to {
+                        best = best.min((at(a) - at(b)).norm_squared());
                     }
                 }
             }
         }
-    }
-    let best = best.sqrt();
+        best
+    };
+    use rayon::prelude::*;
+    let best = runs.par_iter().map(closest_from).reduce(|| f64::INFINITY, f64::min).sqrt();
     (best < h).then_some(best)
 }
 
@@ -125,6 +163,26 @@ mod tests {
             let slow = brute_force(&points);
             prop_assert!((fast - slow).abs() <= 1e-12 * slow.max(1.0), "{} vs {}", fast, slow);
         }
+    }
+
+    #[test]
+    fn thousands_of_points_match_brute_force() {
+        // a dome-like shell of 3000 points: many occupied cells, several passes of h
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let points: Vec<Vec3> = (0..3000)
+            .map(|_| {
+                let (z, az) = (rnd(), std::f64::consts::TAU * rnd());
+                let s = (1.0 - z * z).sqrt();
+                Vec3::new(s * az.cos(), s * az.sin(), z) * (20.0 + rnd())
+            })
+            .collect();
+        assert_eq!(min_separation(&points), brute_force(&points));
     }
 
     #[test]
