@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, Plan, QuadratureConfig, Region, geometry_envelope, half_det, integrate_arc,
-    integrate_regions,
+    Integrand, Plan, QuadratureConfig, Region, RuleLanes, geometry_envelope, half_det,
+    integrate_arc, integrate_regions,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -159,6 +159,13 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
     }
 
+    /// Nodes placed in lanes, then the density, kernels and sums, all in the vectorized
+    /// chunks of [`crate::nodes`].
+    #[inline]
+    fn accumulate_rule(&self, rule: &RuleLanes, tri: &[Vec3; 3], acc: &mut [f64; AREA_K]) {
+        crate::simd::vectorized(TriangleRule { integrand: self, rule, tri, acc });
+    }
+
     /// Error of the centroid relative to the cell's size (in units of ∫φ), and of the
     /// masses at 1/100 of that weight.
     fn error_norm(&self, e: &[f64; AREA_K]) -> f64 {
@@ -197,6 +204,29 @@ impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
             let (phi, rate) = self.density.sample_lanes(&lanes, self.ln_scale, self.parts.rate);
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &rate);
             nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
+        }
+    }
+}
+
+/// One triangle rule of the area integrand, for [`crate::simd::vectorized`].
+struct TriangleRule<'a, F> {
+    integrand: &'a AreaIntegrand<'a, F>,
+    rule: &'a RuleLanes,
+    tri: &'a [Vec3; 3],
+    acc: &'a mut [f64; AREA_K],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for TriangleRule<'_, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let f = self.integrand;
+        let half_det = half_det(self.tri);
+        for c in 0..self.rule.len.div_ceil(nodes::CHUNK) {
+            let chunk = nodes::Chunk::placed(self.rule, c, self.tri, half_det, |lanes| {
+                f.density.sample_lanes(lanes, f.ln_scale, f.parts.rate)
+            });
+            nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
         }
     }
 }

@@ -14,6 +14,7 @@
 
 use crate::density::Lanes;
 use crate::geometry::{Kernel, Vec3, kernel_dk_given, theta_over_sin_given};
+use crate::quadrature::{MAX_NODES, RuleLanes};
 
 /// Nodes per chunk: two AVX2 vectors, four SSE2 ones.
 pub(crate) const CHUNK: usize = crate::density::LANES;
@@ -69,6 +70,37 @@ impl Chunk {
             chunk.rate[i] = f64::from_bits((rate[i] * weights[i]).to_bits() & keep);
         }
         chunk
+    }
+
+    /// Chunk `c` of `rule` placed on `tri` (half_det = [`crate::quadrature::half_det`] of
+    /// it), with the density `phi_of` gives for the placed lanes: the same arithmetic,
+    /// in the same order, as [`crate::quadrature::RuleLanes::place`] and
+    /// [`Chunk::weighted`].
+    #[inline(always)]
+    pub fn placed<D: FnOnce(&Lanes) -> ([f64; CHUNK], [f64; CHUNK])>(
+        rule: &RuleLanes,
+        c: usize,
+        tri: &[Vec3; 3],
+        half_det: f64,
+        phi_of: D,
+    ) -> Self {
+        let from = c * CHUNK;
+        let len = rule.len.saturating_sub(from).min(CHUNK);
+        let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len };
+        let mut weights = [0.0; CHUNK];
+        let [a, b, t] = tri;
+        for i in 0..CHUNK {
+            let k = (from + i).min(MAX_NODES - 1);
+            let (l0, l1, l2) = (rule.l0[k], rule.l1[k], rule.l2[k]);
+            let x = a.x * l0 + b.x * l1 + t.x * l2;
+            let y = a.y * l0 + b.y * l1 + t.y * l2;
+            let z = a.z * l0 + b.z * l1 + t.z * l2;
+            let inv = (x * x + y * y + z * z).sqrt().recip();
+            (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
+            weights[i] = rule.w[k] * half_det * inv * inv * inv;
+        }
+        let (phi, rate) = phi_of(&lanes);
+        Chunk::weighted(&lanes, &weights, &phi, &rate)
     }
 
     /// s = u·site, v = u − s·site and the kernels θ, k, dk/ds (see [`Kernel`]): by the

@@ -151,14 +151,60 @@ const SHORT_ARC: f64 = 0.5;
 /// The fixed rules, built once.
 #[derive(Debug, Clone)]
 pub(crate) struct Rules {
-    high: Vec<Node>,
-    low: Vec<Node>,
+    high: RuleLanes,
+    low: RuleLanes,
 }
 
 impl Rules {
     pub fn get() -> &'static Rules {
         static RULES: std::sync::OnceLock<Rules> = std::sync::OnceLock::new();
-        RULES.get_or_init(|| Rules { high: dunavant8(), low: radon5() })
+        RULES.get_or_init(|| Rules {
+            high: RuleLanes::new(&dunavant8()),
+            low: RuleLanes::new(&radon5()),
+        })
+    }
+}
+
+/// A triangle rule as structure-of-arrays lanes: barycentric λ₀, λ₁, λ₂ and weights,
+/// padded to [`MAX_NODES`] with the corner λ = (1, 0, 0) of weight 0.
+#[derive(Debug, Clone)]
+pub(crate) struct RuleLanes {
+    pub l0: [f64; MAX_NODES],
+    pub l1: [f64; MAX_NODES],
+    pub l2: [f64; MAX_NODES],
+    pub w: [f64; MAX_NODES],
+    pub len: usize,
+}
+
+impl RuleLanes {
+    fn new(nodes: &[Node]) -> Self {
+        assert!(nodes.len() <= MAX_NODES, "a rule with more than MAX_NODES nodes");
+        let mut lanes = RuleLanes {
+            l0: [1.0; MAX_NODES],
+            l1: [0.0; MAX_NODES],
+            l2: [0.0; MAX_NODES],
+            w: [0.0; MAX_NODES],
+            len: nodes.len(),
+        };
+        for (k, (l, w)) in nodes.iter().enumerate() {
+            (lanes.l0[k], lanes.l1[k], lanes.l2[k], lanes.w[k]) = (l[0], l[1], l[2], *w);
+        }
+        lanes
+    }
+
+    /// The nodes on `tri` as unit vectors and weights (the scalar reference of
+    /// [`crate::nodes::place_triangle`]).
+    fn place(&self, tri: &[Vec3; 3]) -> ([Vec3; MAX_NODES], [f64; MAX_NODES]) {
+        let half_det = half_det(tri);
+        let mut us = [Vec3::zeros(); MAX_NODES];
+        let mut weights = [0.0; MAX_NODES];
+        for k in 0..self.len {
+            let x = tri[0] * self.l0[k] + tri[1] * self.l1[k] + tri[2] * self.l2[k];
+            let inv = x.norm_squared().sqrt().recip();
+            us[k] = x * inv;
+            weights[k] = self.w[k] * half_det * inv * inv * inv;
+        }
+        (us, weights)
     }
 }
 
@@ -174,6 +220,13 @@ pub(crate) trait Integrand<const K: usize> {
         for (u, w) in us.iter().zip(weights) {
             axpy(acc, *w, &self.eval(u));
         }
+    }
+    /// `acc +=` the triangle rule `rule` on `tri` (radially projected, see the module
+    /// docs); an integrand may place the nodes itself, in lanes.
+    #[inline]
+    fn accumulate_rule(&self, rule: &RuleLanes, tri: &[Vec3; 3], acc: &mut [f64; K]) {
+        let (us, weights) = rule.place(tri);
+        self.accumulate_nodes(&us[..rule.len], &weights[..rule.len], acc);
     }
     /// The size of an error vector, in the units the tolerance is given in.
     fn error_norm(&self, err: &[f64; K]) -> f64;
@@ -384,20 +437,13 @@ fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
     }
 }
 
-fn apply_rule<const K: usize, F: Integrand<K>>(rule: &[Node], tri: &[Vec3; 3], f: &F) -> [f64; K] {
-    let half_det = half_det(tri);
-    let mut us = [Vec3::zeros(); MAX_NODES];
-    let mut weights = [0.0; MAX_NODES];
-    debug_assert!(rule.len() <= MAX_NODES, "a rule with more than MAX_NODES nodes");
-    let count = rule.len().min(MAX_NODES);
-    for ((l, w), (u, weight)) in rule.iter().zip(us.iter_mut().zip(weights.iter_mut())) {
-        let x = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
-        let inv = x.norm_squared().sqrt().recip();
-        *u = x * inv;
-        *weight = w * half_det * inv * inv * inv;
-    }
+fn apply_rule<const K: usize, F: Integrand<K>>(
+    rule: &RuleLanes,
+    tri: &[Vec3; 3],
+    f: &F,
+) -> [f64; K] {
     let mut acc = [0.0; K];
-    f.accumulate_nodes(&us[..count], &weights[..count], &mut acc);
+    f.accumulate_rule(rule, tri, &mut acc);
     acc
 }
 
