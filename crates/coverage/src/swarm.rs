@@ -413,7 +413,7 @@ pub fn velocities(
 mod tests {
     use super::*;
     use crate::density::{DensityField, Hotspot};
-    use crate::geometry::Spherical;
+    use crate::geometry::{Mat3, Spherical};
 
     /// The direct fallback of TVD-C solves the same system as BiCGSTAB, and declines
     /// swarms above its size limit.
@@ -450,5 +450,27 @@ mod tests {
             integrals: vec![eval.integrals[0].clone(); DENSE_SOLVE_MAX + 1],
         };
         assert!(too_many.solve_dense(&vec![Vec3::zeros(); DENSE_SOLVE_MAX + 1]).is_none());
+    }
+
+    /// BiCGSTAB breaks down on A = I − ∂C/∂P a quarter turn about z (r₀·A r₀ = 0 at the
+    /// first step, so α = ∞): the direct fallback still solves the regular system, and a
+    /// singular system (∂C/∂P = I) is reported, not answered.
+    #[test]
+    fn centralized_solve_falls_back_to_lu_when_bicgstab_breaks_down() {
+        let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
+        let xs = [dome.point_at(Spherical { polar: 0.3, azimuth: 0.2 })];
+        let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut eval = sw
+            .evaluate(&dome, &xs, &crate::density::Uniform, 0.0, Derivatives::Full)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let quarter_turn = Mat3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        eval.integrals[0].dc_dp_self = Mat3::identity() - quarter_turn;
+        let w = [Vec3::x()];
+        let y = eval.solve_centralized(&w).unwrap_or_else(|e| panic!("{e}"));
+        assert!((quarter_turn * y[0] - w[0]).norm() < 1e-12, "A y = {}", quarter_turn * y[0]);
+        assert!((y[0] + Vec3::y()).norm() < 1e-12, "y = {}", y[0]);
+        eval.integrals[0].dc_dp_self = Mat3::identity();
+        let e = eval.solve_centralized(&w).map(|_| ()).unwrap_err().to_string();
+        assert!(e.contains("did not converge"), "{e}");
     }
 }
