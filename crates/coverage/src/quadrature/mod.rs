@@ -1,0 +1,485 @@
+//! Quadrature on the unit sphere: cubature over spherical triangles and Gauss rules
+//! along great-circle arcs, each either trusted a priori or adaptive with an error
+//! estimate.
+//!
+//! A spherical triangle (a, b, c) is the radial projection of the planar triangle with
+//! the same corners: x(λ) = λ₀a + λ₁b + λ₂c, u = x/‖x‖, dΩ = det(a, b, c)/‖x‖³ dλ₁dλ₂.
+//!
+//! * **A priori.** Where the integrand's smoothness is known (the density's hot spots,
+//!   see `Smoothness`), a single rule is used when its measured error model is
+//!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 16-point
+//!   degree-8 rule of Dunavant (1985) (`TrustedRule`); Gauss–Legendre 5 on arcs.
+//! * **Adaptive.** Otherwise both triangle rules are applied and their difference
+//!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
+//!   share of the tolerance are split in four at the edge midpoints (exactly tiling the
+//!   spherical triangle), worst first, up to `max_depth`. Arcs use Gauss–Kronrod 3/7 or
+//!   7/15 with bisection, on the arc's chord (no trigonometry per node).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoverageError, check_positive};
+use crate::geometry::Vec3;
+
+mod model;
+mod rules;
+
+pub(crate) use model::{Plan, TrustedRule, geometry_envelope};
+use rules::{GK7, GK15, GL5, SHORT_ARC};
+pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};
+
+/// Accuracy of the cell integrals.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", default, deny_unknown_fields)]
+pub struct QuadratureConfig {
+    /// Relative tolerance: target error of the mass relative to the cell's ∫φ, and of
+    /// the centroid relative to the cell's size.
+    pub rel_tol: f64,
+    /// Maximum number of 4-way subdivisions of a fan triangle (or bisections of an arc).
+    pub max_depth: u32,
+    /// Most triangles added per cell by error-driven refinement (refinement forced by a
+    /// narrow hot spot is bounded by `max-depth` alone). Reached where the density varies
+    /// by more than ~e^40 across a cell (a sharp hot spot, no floor, a cell far from it:
+    /// there the centroid is a boundary-layer limit and ~1e-3 of the cell is plenty), and
+    /// by the largest cells (N ≤ 6) over a floor or a uniform density, where the
+    /// geometry's error envelope keeps the estimate up (their centroids are then within
+    /// ~1e-11 of the cell).
+    pub max_triangles: u32,
+}
+
+impl Default for QuadratureConfig {
+    fn default() -> Self {
+        QuadratureConfig { rel_tol: 1e-8, max_depth: 10, max_triangles: 160 }
+    }
+}
+
+impl QuadratureConfig {
+    /// Errors name the field.
+    pub fn validate(&self) -> Result<(), CoverageError> {
+        check_positive("quadrature.rel-tol", self.rel_tol)?;
+        if self.max_triangles < 16 {
+            return Err(CoverageError::Invalid(format!(
+                "quadrature.max-triangles must be ≥ 16, got {}",
+                self.max_triangles
+            )));
+        }
+        if self.max_depth > 20 {
+            return Err(CoverageError::Invalid(format!(
+                "quadrature.max-depth must be ≤ 20, got {}",
+                self.max_depth
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Error of the higher-order result from the difference of the pair.
+///
+/// |high − low| measures the *lower* rule's error. The pairs here (degree 8/5 on
+/// triangles, 22/13 on arcs) have errors that scale like e_high ≈ e_low^1.5 relative to
+/// the integral's size, so we use the form of QUADPACK's estimate (QK21 et al.),
+/// `size · min(1, (c · |high − low| / size)^1.5)`, with c = 4 instead of QUADPACK's 200
+/// (calibrated on Gaussian hot spots: the degree-8 error was at most 2.5·e₅^1.5; the
+/// delivered centroid accuracy is checked against refined runs in `tests/accuracy.rs`
+/// for smooth and sharp densities, and reported by the benchmarks).
+fn estimated_error(diff: f64, size: f64) -> f64 {
+    if size <= 0.0 || !size.is_finite() {
+        return diff;
+    }
+    let x = 4.0 * diff / size;
+    size * (x * x.sqrt()).min(1.0) // x^1.5 without powf
+}
+
+/// A vector-valued integrand over unit directions.
+pub(crate) trait Integrand<const K: usize> {
+    /// Values at unit direction `u` (to be multiplied by the area or length element).
+    fn eval(&self, u: &Vec3) -> [f64; K];
+    /// `acc += Σ_k weights[k] · eval(us[k])` over the nodes of one rule; an integrand may
+    /// evaluate its parts for all nodes at once (independent iterations, shared setup)
+    /// and fold the weights in early.
+    #[inline]
+    fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; K]) {
+        for (u, w) in us.iter().zip(weights) {
+            axpy(acc, *w, &self.eval(u));
+        }
+    }
+    /// `acc +=` the triangle rule `rule` on `tri` (radially projected, see the module
+    /// docs); an integrand may place the nodes itself, in lanes.
+    #[inline]
+    fn accumulate_rule(&self, rule: &RuleLanes, tri: &[Vec3; 3], acc: &mut [f64; K]) {
+        let (us, weights) = rule.place(tri);
+        self.accumulate_nodes(&us[..rule.len], &weights[..rule.len], acc);
+    }
+    /// The size of an error vector, in the units the tolerance is given in.
+    fn error_norm(&self, err: &[f64; K]) -> f64;
+    /// The magnitude of a value, in the same units (the `size` of [`estimated_error`]).
+    fn magnitude(&self, value: &[f64; K]) -> f64 {
+        self.error_norm(value)
+    }
+    /// What is known of a region before any node is evaluated: `points` are the corners
+    /// (triangle) or ends (arc), `size` its largest extent in radians. The default:
+    /// nothing (no forced split, the adaptive pair).
+    fn plan(&self, _points: &[Vec3], _size: f64) -> Plan {
+        Plan::default()
+    }
+    /// The least error the pair's estimate may claim on a triangle (in the units of
+    /// `error_norm`; see [`Region`]'s `error`). The default: none.
+    fn least_error(&self, _tri: &[Vec3; 3], _size: f64) -> f64 {
+        0.0
+    }
+}
+
+/// det(a, b, c)/2 of a triangle of unit vectors, as a·((b−a)×(c−a))/2: the differences
+/// keep full relative accuracy on tiny triangles, where b×c of nearly parallel unit
+/// vectors would cancel. The radially projected rules' area factor; below the spherical
+/// area by O(size²).
+pub(crate) fn half_det(tri: &[Vec3; 3]) -> f64 {
+    0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])))
+}
+
+/// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
+fn extent(points: &[Vec3]) -> f64 {
+    let mut chord: f64 = 0.0;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            chord = chord.max((a - b).norm());
+        }
+    }
+    2.0 * (0.5 * chord).min(1.0).asin()
+}
+
+#[inline]
+fn axpy<const K: usize>(acc: &mut [f64; K], w: f64, x: &[f64; K]) {
+    for (a, v) in acc.iter_mut().zip(x) {
+        *a += w * v;
+    }
+}
+
+fn apply_rule<const K: usize, F: Integrand<K>>(
+    rule: &RuleLanes,
+    tri: &[Vec3; 3],
+    f: &F,
+) -> [f64; K] {
+    let mut acc = [0.0; K];
+    f.accumulate_rule(rule, tri, &mut acc);
+    acc
+}
+
+/// One triangle of a globally adaptive integration.
+#[derive(Debug, Clone)]
+pub(crate) struct Region<const K: usize> {
+    tri: [Vec3; 3],
+    /// Degree-8 value.
+    pub high: [f64; K],
+    /// Degree-8 minus degree-5 (zero for a forced region).
+    diff: [f64; K],
+    depth: u32,
+    /// Must be split before its value is trusted (see [`Plan::must_split`]).
+    forced: bool,
+    /// Least error of the pair's estimate ([`Integrand::least_error`]; zero for a
+    /// trusted region, whose model includes it).
+    least_error: f64,
+}
+
+impl<const K: usize> Region<K> {
+    pub(crate) fn new<F: Integrand<K>>(tri: [Vec3; 3], depth: u32, max_depth: u32, f: &F) -> Self {
+        let rules = Rules::get();
+        let size = extent(&tri);
+        let plan = f.plan(&tri, size);
+        let forced = depth < max_depth && plan.must_split;
+        if !forced && let Some(trusted) = plan.rule {
+            let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
+            let high = apply_rule(rule, &tri, f);
+            return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
+        }
+        let high = apply_rule(&rules.high, &tri, f);
+        let diff = if forced {
+            [0.0; K]
+        } else {
+            let mut d = high;
+            axpy(&mut d, -1.0, &apply_rule(&rules.low, &tri, f));
+            d
+        };
+        let least_error = f.least_error(&tri, size);
+        Region { tri, high, diff, depth, forced, least_error }
+    }
+
+    /// The pair's estimate ([`estimated_error`]), but never below the integrand's
+    /// [`Integrand::least_error`].
+    fn error<F: Integrand<K>>(&self, f: &F) -> f64 {
+        if self.forced {
+            f64::INFINITY
+        } else {
+            let estimate = estimated_error(f.error_norm(&self.diff), f.magnitude(&self.high));
+            // not `max`, which would turn a NaN estimate into a number
+            if self.least_error > estimate { self.least_error } else { estimate }
+        }
+    }
+}
+
+#[derive(Debug, PartialEq)]
+struct ByError(f64, usize);
+impl Eq for ByError {}
+impl PartialOrd for ByError {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for ByError {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// Globally adaptive ∫ f dΩ over a set of spherical triangles: always split the
+/// triangle with the largest estimated error (forced ones first) until the total
+/// estimate is within `tol`, no triangle may be split further (`max_depth`), or
+/// `max_regions` triangles have been added by error-driven splits. Returns the integral
+/// and the number of triangles evaluated.
+pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
+    regions: &mut Vec<Region<K>>,
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+    max_regions: usize,
+) -> ([f64; K], usize) {
+    let mut evaluated = regions.len();
+    let (mut total_err, mut forced) = (0.0, 0usize);
+    for r in regions.iter() {
+        let e = r.error(f);
+        if e.is_finite() {
+            total_err += e;
+        } else if e.is_infinite() {
+            forced += 1;
+        }
+    }
+    let sum_values = |regions: &[Region<K>], alive: &[bool]| {
+        let mut acc = [0.0; K];
+        for (r, _) in regions.iter().zip(alive).filter(|(_, a)| **a) {
+            axpy(&mut acc, 1.0, &r.high);
+        }
+        acc
+    };
+    if forced == 0 && total_err <= tol {
+        let mut acc = [0.0; K];
+        for r in regions.iter() {
+            axpy(&mut acc, 1.0, &r.high);
+        }
+        return (acc, evaluated);
+    }
+    let mut heap: std::collections::BinaryHeap<ByError> =
+        regions.iter().enumerate().map(|(i, r)| ByError(r.error(f), i)).collect();
+    let mut alive = vec![true; regions.len()];
+    // Forced splits are bounded by geometry (and max_depth); `max_regions` caps the
+    // splits driven by the error estimate.
+    let mut estimated_splits = 0usize;
+    while forced > 0 || (total_err > tol && estimated_splits + 4 <= max_regions) {
+        let Some(ByError(err, idx)) = heap.pop() else { break };
+        if regions[idx].depth >= max_depth {
+            continue; // cannot split: its value and error stay
+        }
+        if err.is_infinite() {
+            forced -= 1;
+        } else {
+            total_err -= err;
+            estimated_splits += 4;
+        }
+        alive[idx] = false;
+        let [a, b, c] = regions[idx].tri;
+        let depth = regions[idx].depth + 1;
+        let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+        for child in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+            let r = Region::new(child, depth, max_depth, f);
+            let e = r.error(f);
+            if e.is_infinite() {
+                forced += 1;
+            } else {
+                total_err += e;
+            }
+            heap.push(ByError(e, regions.len()));
+            regions.push(r);
+            alive.push(true);
+        }
+        evaluated += 4;
+    }
+    (sum_values(regions, &alive), evaluated)
+}
+
+/// ∫ f dΩ over one spherical triangle (counter-clockwise unit vectors) to an absolute
+/// error `tol`.
+#[cfg(test)]
+pub(crate) fn integrate_triangle<const K: usize, F: Integrand<K>>(
+    tri: [Vec3; 3],
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+) -> ([f64; K], usize) {
+    integrate_regions(&mut vec![Region::new(tri, 0, max_depth, f)], f, tol, max_depth, usize::MAX)
+}
+
+/// ∫ f dα along the minor great-circle arc from `a` to `b` (unit vectors), adaptively
+/// to an absolute error `tol`; α is arc length on the unit sphere.
+///
+/// The arc is the radial projection of the chord x(s) = a + s(b − a), s ∈ [0, 1], with
+/// dα = ‖a × b‖/‖x‖² ds: no trigonometry per node (arcs are at most 120°).
+pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
+    a: &Vec3,
+    b: &Vec3,
+    f: &F,
+    tol: f64,
+    max_depth: u32,
+) -> [f64; K] {
+    let chord = Chord { a: *a, step: b - a, rate: a.cross(b).norm() };
+    if chord.rate <= 0.0 && a.dot(b) > 0.0 {
+        return [0.0; K];
+    }
+    arc_segment(&chord, 0.0, 1.0, f, tol, max_depth)
+}
+
+/// The chord a + s·step of an arc and ‖a × b‖.
+struct Chord {
+    a: Vec3,
+    step: Vec3,
+    rate: f64,
+}
+
+impl Chord {
+    fn unit(&self, s: f64) -> Vec3 {
+        (self.a + self.step * s).normalize()
+    }
+
+    /// The unit vector at s = mid + half·x and its arc-length element dα/dx.
+    #[inline]
+    fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
+        let p = self.a + self.step * (mid + half * x);
+        let n2 = p.norm_squared();
+        (p / n2.sqrt(), half * self.rate / n2)
+    }
+}
+
+fn arc_segment<const K: usize, F: Integrand<K>>(
+    chord: &Chord,
+    from: f64,
+    to: f64,
+    f: &F,
+    tol: f64,
+    depth: u32,
+) -> [f64; K] {
+    let half = 0.5 * (to - from);
+    let mid = 0.5 * (to + from);
+    let ends = [chord.unit(from), chord.unit(to)];
+    let angle = crate::geometry::angle_between(&ends[0], &ends[1]);
+    let plan = f.plan(&ends, angle);
+    if depth > 0 && plan.must_split {
+        let mut left = arc_segment(chord, from, mid, f, tol / 2.0, depth - 1);
+        axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
+        return left;
+    }
+    if plan.arc {
+        let mut us = [Vec3::zeros(); GL5.len()];
+        let mut weights = [0.0; GL5.len()];
+        for (k, &(x, w)) in GL5.iter().enumerate() {
+            let (u, jac) = chord.node(mid, half, x);
+            (us[k], weights[k]) = (u, w * jac);
+        }
+        let mut acc = [0.0; K];
+        f.accumulate_nodes(&us, &weights, &mut acc);
+        return acc;
+    }
+    // The Kronrod nodes in one batch, then the Gauss subset in another (3 of 7 or 7 of
+    // 15 nodes again: cheaper than evaluating one node at a time).
+    let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
+    let (mut us, mut wk, mut wg) = ([Vec3::zeros(); 15], [0.0; 15], [0.0; 15]);
+    let (mut gauss_us, mut count, mut gauss_count) = ([Vec3::zeros(); 8], 0, 0);
+    for &(x, w_kronrod, w_gauss) in rule {
+        let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
+        for &s in nodes {
+            let (u, jac) = chord.node(mid, half, s);
+            (us[count], wk[count]) = (u, w_kronrod * jac);
+            count += 1;
+            if w_gauss != 0.0 {
+                (gauss_us[gauss_count], wg[gauss_count]) = (u, w_gauss * jac);
+                gauss_count += 1;
+            }
+        }
+    }
+    let mut kronrod = [0.0; K];
+    f.accumulate_nodes(&us[..count], &wk[..count], &mut kronrod);
+    if depth == 0 {
+        return kronrod;
+    }
+    let mut gauss = [0.0; K];
+    f.accumulate_nodes(&gauss_us[..gauss_count], &wg[..gauss_count], &mut gauss);
+    let mut diff = kronrod;
+    axpy(&mut diff, -1.0, &gauss);
+    if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {
+        return kronrod;
+    }
+    let mut left = arc_segment(chord, from, mid, f, tol / 2.0, depth - 1);
+    axpy(&mut left, 1.0, &arc_segment(chord, mid, to, f, tol / 2.0, depth - 1));
+    left
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    struct Poly;
+    impl Integrand<2> for Poly {
+        fn eval(&self, u: &Vec3) -> [f64; 2] {
+            [1.0, (3.0 * u.z).exp()]
+        }
+        fn error_norm(&self, err: &[f64; 2]) -> f64 {
+            err[0].abs().max(err[1].abs())
+        }
+    }
+
+    #[test]
+    fn octant_area_and_an_exponential_moment() {
+        let tri = [Vec3::x(), Vec3::y(), Vec3::z()];
+        let (v, _) = integrate_triangle(tri, &Poly, 1e-13, 10);
+        assert!((v[0] - PI / 2.0).abs() < 1e-12, "{}", v[0]);
+        // ∫ e^{3z} over the octant = (π/2) ∫_0^1 e^{3z} dz = (π/2)(e³ − 1)/3
+        let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
+        assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
+    }
+
+    #[test]
+    fn arc_length_and_moment() {
+        let a = Vec3::x();
+        let b = Vec3::new(0.0, 0.6, 0.8);
+        let v = integrate_arc(&a, &b, &Poly, 1e-13, 10);
+        assert!((v[0] - PI / 2.0).abs() < 1e-13);
+        // along the arc z = 0.8 sin t, t ∈ [0, π/2]: ∫ e^{2.4 sin t} dt
+        let n = 200_000;
+        let h = PI / 2.0 / n as f64;
+        let reference: f64 = (0..n).map(|i| (2.4 * ((i as f64 + 0.5) * h).sin()).exp() * h).sum();
+        assert!((v[1] - reference).abs() < 1e-9, "{} vs {reference}", v[1]);
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(QuadratureConfig::default().validate().is_ok());
+        let bad = QuadratureConfig { rel_tol: 0.0, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("rel-tol"));
+    }
+    /// An integrand that is NaN everywhere (a broken density).
+    struct NotANumber;
+
+    impl Integrand<1> for NotANumber {
+        fn eval(&self, _u: &Vec3) -> [f64; 1] {
+            [f64::NAN]
+        }
+        fn error_norm(&self, err: &[f64; 1]) -> f64 {
+            err[0].abs()
+        }
+    }
+
+    #[test]
+    fn a_nan_integrand_is_not_refined_to_the_depth_limit() {
+        let tri =
+            [Vec3::z(), Vec3::new(0.3, 0.0, 1.0).normalize(), Vec3::new(0.0, 0.3, 1.0).normalize()];
+        let (value, evaluated) = integrate_triangle(tri, &NotANumber, 1e-10, 10);
+        assert!(value[0].is_nan(), "the NaN reaches the caller, which rejects it");
+        assert!(evaluated <= 5, "{evaluated} triangles for a NaN integrand");
+    }
+}

@@ -1,0 +1,350 @@
+//! The a-priori error model: which rule can be trusted on a region without an error
+//! estimate, from what is known of the integrand before any node is evaluated (the
+//! density's hot spots, see [`Smoothness`]), and where a region must be split first.
+
+use crate::density::DensityFeature;
+use crate::geometry::Vec3;
+
+/// The a-priori envelope of the degree-8 rule's relative error on the geometry alone
+/// (a constant density) over a region of extent `size`: C₈ (size·G)⁹.
+pub(crate) fn geometry_envelope(size: f64) -> f64 {
+    TRUST_C_HIGH * (size * GEOMETRY_RATE).powi(9)
+}
+
+/// An integrand's a-priori view of one region ([`Integrand::plan`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Plan {
+    /// Must be split before any rule is trusted on it: a 16-point rule cannot see a hot
+    /// spot narrower than its node spacing, and neither can its error estimate.
+    pub must_split: bool,
+    /// A triangle rule to trust without an error estimate ([`TrustedRule`]); `None`
+    /// uses the pair and its estimate.
+    pub rule: Option<TrustedRule>,
+    /// Whether Gauss–Legendre 5 can be trusted on an arc without an error estimate
+    /// (see [`trusted_arc`]).
+    pub arc: bool,
+}
+
+impl Plan {
+    /// The a-priori model's plan for a triangle, or for an arc when `arc`: split near an
+    /// unresolved feature, and the rule to trust at tolerance `trust_tol` (`None`: the
+    /// adaptive rules always).
+    pub(crate) fn a_priori(
+        features: &[DensityFeature],
+        points: &[Vec3],
+        size: f64,
+        trust_tol: Option<f64>,
+        arc: bool,
+    ) -> Plan {
+        let smoothness = Smoothness::of(features, points, size);
+        let trusted_triangle = |t| TrustedRule::for_region(&smoothness, t);
+        Plan {
+            must_split: smoothness.unresolved,
+            rule: if arc { None } else { trust_tol.and_then(trusted_triangle) },
+            arc: arc && trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
+        }
+    }
+}
+
+/// A single rule trusted a priori, without an error estimate, on a region that is small
+/// against the integrand's local length scales (see [`Smoothness`]). With that ratio
+/// ρ, the relative error of the degree-d rule is modelled as C_d ρ^(d+1); the constants
+/// are upper envelopes (×4) of the errors measured on Gaussian hot spots of every width,
+/// distance and region size (`tests::trusted_rules_stay_within_their_error_model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum TrustedRule {
+    Low,
+    High,
+}
+
+/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 1.3e-6).
+const TRUST_C_LOW: f64 = 5e-6;
+/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 3e-11).
+const TRUST_C_HIGH: f64 = 1.2e-10;
+/// The geometry's own rate (1/rad): the radial projection, the area element and the
+/// kernels vary on ~0.2 rad (fitted with the density constant: 6/rad). The envelope
+/// tests below (φ and its first moments) would still hold at 3/rad, but not everything
+/// else: at 3/rad on arcs the Jacobian blocks' error against a refined run grew from
+/// 2e-9 to 4e-7 (30 agents, sharp hot spot; `tests/accuracy.rs` checks it), and at 3/rad
+/// on triangles alone TVD-C, whose global solve amplifies small differences, still
+/// tracked ~1000× worse late in paper-30-circle.
+const GEOMETRY_RATE: f64 = 6.0;
+
+impl TrustedRule {
+    /// The cheapest rule whose error model is within `tol` on a region.
+    pub(crate) fn for_region(smoothness: &Smoothness, tol: f64) -> Option<Self> {
+        [TrustedRule::Low, TrustedRule::High].into_iter().find(|r| r.model(smoothness) <= tol)
+    }
+
+    /// The modelled relative error of this rule on a region.
+    fn model(self, smoothness: &Smoothness) -> f64 {
+        match self {
+            TrustedRule::Low => TRUST_C_LOW * smoothness.power(0),
+            TrustedRule::High => TRUST_C_HIGH * smoothness.power(1),
+        }
+    }
+}
+
+/// Error model of Gauss–Legendre 5 (degree 9) on an arc: C ρ¹⁰ (the 1D remainder
+/// constant of an exponential is 3.9e-13; measured envelope with the geometry ~4e-13).
+const TRUST_C_ARC: f64 = 1.6e-12;
+
+/// Whether Gauss–Legendre 5 meets `tol` (relative) on an arc.
+pub(crate) fn trusted_arc(smoothness: &Smoothness, tol: f64) -> bool {
+    TRUST_C_ARC * smoothness.power(2) <= tol
+}
+
+/// Beyond this angular distance from a feature (radians) the model is not used.
+const NEAR_ANTIPODE: f64 = 2.5;
+
+/// Exponents n = d + 1 of the models: Radon 5, Dunavant 8, Gauss–Legendre 5 (degree 9).
+const MODEL_EXPONENTS: [i32; 3] = [6, 9, 10];
+
+/// What the a-priori error model sees of a region: the extent times the fastest rate
+/// of change of ln(integrand) there (ρ, see [`Smoothness::of`]), and, where a floor
+/// bounds φ from below, the same per feature weighted by the feature's share of φ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Smoothness {
+    /// ρ = size · (G + max_k rate_k).
+    pub ratio: f64,
+    /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
+    shared: [f64; 3],
+    /// Near a feature it cannot resolve: more than 1.5 widths across (the 16-point
+    /// rule's nodes are ~size/4 apart) within size + 6 widths of the feature's centre.
+    pub unresolved: bool,
+}
+
+impl Smoothness {
+    /// The ratio is the extent times the geometry's [`GEOMETRY_RATE`] plus, for each
+    /// Gaussian feature exp(−D²/w²) at angular distance D, its log-slope 2D/w² (taken
+    /// half a region beyond the midpoint) and its curvature rate 2/w.
+    ///
+    /// With a floor f, φ = f + Σ_k g_k and the error of a rule is the sum of its errors
+    /// on each part: on the floor (times the geometry) C ρ_G^n relative to ∫f, on g_k
+    /// C ρ_k^n relative to ∫g_k. Relative to ∫φ, feature k's error is weighted by its
+    /// share s_k = ∫g_k/∫φ ≤ A_k e^{−D_low²/w²}/f, D_low the nearest the region gets to
+    /// its centre. Far from a hot spot the floor dominates and the fastest slope no
+    /// longer matters. The model is the smaller of the two forms; without a floor the
+    /// shares are 1 and the first form (the fastest feature alone) is never larger.
+    pub(crate) fn of(features: &[DensityFeature], points: &[Vec3], size: f64) -> Self {
+        let mid = points.iter().sum::<Vec3>().normalize();
+        let geometry = size * GEOMETRY_RATE;
+        let mut ratio = geometry;
+        let mut shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
+        let mut unresolved = false;
+        for f in features {
+            let d = crate::geometry::angle_between(&mid, &f.center);
+            unresolved |= size > 1.5 * f.width && d < size + 6.0 * f.width;
+            let inv_w = 1.0 / f.width;
+            let far = d + 0.5 * size;
+            // D is not smooth at the antipode: no a-priori model there
+            let rate =
+                if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
+            let rho = size * (GEOMETRY_RATE + rate);
+            ratio = ratio.max(rho);
+            // every point of the region is within `size` of its midpoint
+            let near = (d - size).max(0.0) * inv_w;
+            let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
+            if share > 0.0 {
+                for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
+                    *s += share * rho.powi(n);
+                }
+            }
+        }
+        Smoothness { ratio, shared, unresolved }
+    }
+
+    /// ρ^n, or the share-weighted form where smaller, for [`MODEL_EXPONENTS`]`[k]`.
+    fn power(&self, k: usize) -> f64 {
+        self.ratio.powi(MODEL_EXPONENTS[k]).min(self.shared[k])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Chord, GL5, Integrand, Rules, apply_rule, arc_segment, axpy, extent};
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// φ = f + exp(−D²/w²) times (1, (u − s)/size): the integrand of the mass and of the
+    /// centroid offset, relative to the cell's size, as `error_norm` measures them.
+    struct GaussianMoments {
+        floor: f64,
+        center: Vec3,
+        inv_w2: f64,
+        site: Vec3,
+        inv_size: f64,
+    }
+
+    /// The envelope tests' densities: hot spots of widths 0.01–1 rad, alone (f = 0) and
+    /// over floors from 1e-4 to 1 of their peak.
+    fn floors_and_widths() -> impl Iterator<Item = (f64, f64)> {
+        [0.0, 1e-4, 1e-2, 1.0]
+            .into_iter()
+            .flat_map(|f| [0.01, 0.03, 0.1, 0.3, 1.0].into_iter().map(move |w| (f, w)))
+    }
+
+    impl Integrand<4> for GaussianMoments {
+        fn eval(&self, u: &Vec3) -> [f64; 4] {
+            let d = crate::geometry::angle_between(u, &self.center);
+            let e = self.floor + (-(d * d) * self.inv_w2).exp();
+            let x = (u - self.site) * self.inv_size;
+            [e, e * x.x, e * x.y, e * x.z]
+        }
+        fn error_norm(&self, err: &[f64; 4]) -> f64 {
+            err.iter().fold(0.0, |m, x| m.max(x.abs()))
+        }
+    }
+
+    fn uniformly_refined<F: Integrand<4>>(tri: [Vec3; 3], f: &F, depth: u32) -> [f64; 4] {
+        if depth == 0 {
+            return apply_rule(&Rules::get().high, &tri, f);
+        }
+        let [a, b, c] = tri;
+        let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+        let mut acc = [0.0; 4];
+        for child in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+            axpy(&mut acc, 1.0, &uniformly_refined(child, f, depth - 1));
+        }
+        acc
+    }
+
+    /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
+    /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
+    /// of their peak (the share-weighted form), from their peak to 60 widths away,
+    /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
+    /// by [`Plan::must_split`] before any rule is trusted).
+    #[test]
+    fn trusted_rules_stay_within_their_error_model() {
+        let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
+        let rules = Rules::get();
+        let mut worst = [0.0f64; 2];
+        let mut shared_worst = [0.0f64; 2];
+        let mut shared_count = [0usize; 2];
+        for (floor, width) in floors_and_widths() {
+            for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
+                for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
+                    for _ in 0..12 {
+                        let h = size_in_widths * width * (0.5 + 0.5 * rnd());
+                        let site = Vec3::new(rnd() - 0.5, rnd() - 0.5, 1.0).normalize();
+                        let e1 = site.cross(&Vec3::x()).normalize();
+                        let e2 = site.cross(&e1);
+                        let a1 = TAU * rnd();
+                        let a2 = a1 + 0.3 + 2.0 * rnd();
+                        let corner = |a: f64, r: f64| site + (e1 * a.cos() + e2 * a.sin()) * r;
+                        let tri = [
+                            site,
+                            corner(a1, h * (0.3 + 0.7 * rnd())).normalize(),
+                            corner(a2, h * (0.3 + 0.7 * rnd())).normalize(),
+                        ];
+                        let size = extent(&tri);
+                        let d = (distance_in_widths * width).min(2.4);
+                        let dir = TAU * rnd();
+                        let center = site * d.cos() + (e1 * dir.cos() + e2 * dir.sin()) * d.sin();
+                        let feature =
+                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
+                        let f = GaussianMoments {
+                            floor,
+                            center,
+                            inv_w2: 1.0 / (width * width),
+                            site,
+                            inv_size: 1.0 / size,
+                        };
+                        let exact = uniformly_refined(tri, &f, 3);
+                        if exact[0] < 1e-250 {
+                            continue; // underflow (production scales φ first)
+                        }
+                        let smoothness = Smoothness::of(&[feature], &tri, size);
+                        let rho = smoothness.ratio;
+                        for (k, (rule, trusted)) in
+                            [(&rules.low, TrustedRule::Low), (&rules.high, TrustedRule::High)]
+                                .into_iter()
+                                .enumerate()
+                        {
+                            let v = apply_rule(rule, &tri, &f);
+                            let err = (0..4).map(|c| (v[c] - exact[c]).abs()).fold(0.0, f64::max)
+                                / exact[0];
+                            // 1e-11: rounding of the (u − s)/size moments on tiny triangles
+                            let allowed = trusted.model(&smoothness) + 1e-11;
+                            worst[k] = worst[k].max(err / allowed);
+                            if smoothness.power(k) < rho.powi(MODEL_EXPONENTS[k]) {
+                                shared_worst[k] = shared_worst[k].max(err / allowed);
+                                shared_count[k] += 1;
+                            }
+                            assert!(
+                                err <= allowed,
+                                "{trusted:?}: f={floor} w={width} D={d} size={size:.2e} ρ={rho:.3}: \
+                                 error {err:.2e} > model {allowed:.2e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // the model must also be tight enough to be useful: within 100× of the worst case
+        assert!(worst.iter().all(|w| *w > 0.01), "model far too loose: {worst:?}");
+        // over a floor, the share-weighted form is in use and as tight
+        assert!(shared_count.iter().all(|c| *c > 1000), "share-weighted form: {shared_count:?}");
+        assert!(shared_worst.iter().all(|w| *w > 0.01), "shares far too loose: {shared_worst:?}");
+    }
+    /// The arc model of [`trusted_arc`] is an upper envelope of Gauss–Legendre 5's
+    /// errors on Gaussian hot spots, as the triangle model is for its rules.
+    #[test]
+    fn trusted_arc_rule_stays_within_its_error_model() {
+        let mut rnd = crate::testing::uniform(0x51_7cc1_b727_220a);
+        let mut worst = 0.0f64;
+        for (floor, width) in floors_and_widths() {
+            for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
+                for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
+                    for _ in 0..12 {
+                        let h = size_in_widths * width * (0.5 + 0.5 * rnd());
+                        let a = Vec3::new(rnd() - 0.5, rnd() - 0.5, 1.0).normalize();
+                        let e1 = a.cross(&Vec3::x()).normalize();
+                        let e2 = a.cross(&e1);
+                        let dir = TAU * rnd();
+                        let b = a * h.cos() + (e1 * dir.cos() + e2 * dir.sin()) * h.sin();
+                        let d = (distance_in_widths * width).min(2.4);
+                        let off = TAU * rnd();
+                        let center = a * d.cos() + (e1 * off.cos() + e2 * off.sin()) * d.sin();
+                        let f = GaussianMoments {
+                            floor,
+                            center,
+                            inv_w2: 1.0 / (width * width),
+                            site: a,
+                            inv_size: 1.0 / h,
+                        };
+                        let chord = Chord { a, step: b - a, rate: a.cross(&b).norm() };
+                        let mut exact = [0.0; 4];
+                        let pieces = 16;
+                        for k in 0..pieces {
+                            let (from, to) =
+                                (k as f64 / pieces as f64, (k + 1) as f64 / pieces as f64);
+                            axpy(&mut exact, 1.0, &arc_segment(&chord, from, to, &f, 0.0, 0));
+                        }
+                        if exact[0] < 1e-250 {
+                            continue;
+                        }
+                        let mut gl = [0.0; 4];
+                        for &(x, w) in &GL5 {
+                            let (u, jac) = chord.node(0.5, 0.5, x);
+                            axpy(&mut gl, w * jac, &f.eval(&u));
+                        }
+                        let err =
+                            (0..4).map(|c| (gl[c] - exact[c]).abs()).fold(0.0, f64::max) / exact[0];
+                        let feature =
+                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
+                        let smoothness = Smoothness::of(&[feature], &[a, b], h);
+                        let rho = smoothness.ratio;
+                        let allowed = TRUST_C_ARC * smoothness.power(2) + 1e-11;
+                        worst = worst.max(err / allowed);
+                        assert!(
+                            err <= allowed,
+                            "f={floor} w={width} D={d} h={h:.2e} ρ={rho:.3}: error {err:.2e} > {allowed:.2e}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(worst > 0.01, "model far too loose: {worst}");
+    }
+}
