@@ -116,8 +116,9 @@ pub trait FrozenDensity: Sync {
     }
 
     /// [`FrozenDensity::sample`] at the unit vectors of `lanes`, as (values, rates);
-    /// rates are 0 unless `with_rate`. Lanes past `lanes.len` hold +z and give finite
-    /// values that the caller ignores. Override for a branch-free body that vectorizes.
+    /// rates are 0 unless `with_rate`. The caller ignores the values past `lanes.len`
+    /// (this default leaves them 0). Override for a branch-free body over all the lanes,
+    /// which vectorizes.
     #[inline(always)]
     fn sample_lanes(
         &self,
@@ -126,7 +127,7 @@ pub trait FrozenDensity: Sync {
         with_rate: bool,
     ) -> ([f64; LANES], [f64; LANES]) {
         let (mut values, mut rates) = ([0.0; LANES], [0.0; LANES]);
-        for i in 0..LANES {
+        for i in 0..lanes.len.min(LANES) {
             let u = Vec3::new(lanes.x[i], lanes.y[i], lanes.z[i]);
             if with_rate {
                 let d = self.sample(&u, ln_scale);

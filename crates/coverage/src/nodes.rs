@@ -304,6 +304,7 @@ mod tests {
     use super::*;
     use crate::density::{Density, DensityField, FrozenDensity, FrozenField, Hotspot};
     use crate::geometry::Spherical;
+    use crate::quadrature::RuleLanes;
     use crate::simd::{NodeWork, vectorized};
 
     /// Density, area and arc integrands of one rule's worth of nodes.
@@ -385,6 +386,81 @@ mod tests {
                 assert_eq!(plain, fast, "{n} nodes: the AVX2 build differs from the baseline");
                 assert!(plain.1.iter().any(|&b| f64::from_bits(b) != 0.0));
             }
+        }
+    }
+
+    /// Nodes placed in lanes ([`Chunk::placed`]) are those of the scalar reference
+    /// ([`RuleLanes::place`], then [`Chunk::weighted`]) bit for bit, in the baseline
+    /// and in the AVX2 build.
+    struct Placed<'a> {
+        rule: &'a RuleLanes,
+        tri: [Vec3; 3],
+        density: &'a FrozenField,
+    }
+
+    impl NodeWork for Placed<'_> {
+        type Output = Vec<u64>;
+        #[inline(always)]
+        fn run(self) -> Vec<u64> {
+            let half_det = crate::quadrature::half_det(&self.tri);
+            let mut bits = Vec::new();
+            for c in 0..self.rule.len.div_ceil(CHUNK) {
+                let chunk = Chunk::placed(self.rule, c, &self.tri, half_det, |lanes| {
+                    self.density.sample_lanes(lanes, 0.3, true)
+                });
+                for v in [chunk.x, chunk.y, chunk.z, chunk.phi, chunk.rate] {
+                    bits.extend(v.iter().map(|x| x.to_bits()));
+                }
+            }
+            bits
+        }
+    }
+
+    #[test]
+    fn nodes_placed_in_lanes_are_the_scalar_placement() {
+        let field = DensityField {
+            floor: 0.05,
+            hotspots: vec![Hotspot {
+                azimuth_rate: -0.3,
+                ..Hotspot::fixed(Spherical { polar: 0.7, azimuth: -0.8 }, 2.2, 10.0)
+            }],
+        };
+        let density = field.freeze(8.0, 1.3);
+        let rules = crate::quadrature::Rules::get();
+        let tri = [
+            Spherical { polar: 0.5, azimuth: 0.4 }.unit(),
+            Spherical { polar: 0.58, azimuth: 0.45 }.unit(),
+            Spherical { polar: 0.52, azimuth: 0.55 }.unit(),
+        ];
+        for rule in [&rules.low, &rules.high] {
+            let (us, weights) = rule.place(&tri);
+            let mut reference = Vec::new();
+            for c in 0..rule.len.div_ceil(CHUNK) {
+                let from = c * CHUNK;
+                let lanes = Lanes::load(&us[from..rule.len]);
+                let (phi, rate) = density.sample_lanes(&lanes, 0.3, true);
+                let mut w = [0.0; CHUNK];
+                w.copy_from_slice(&weights[from..from + CHUNK]);
+                let chunk = Chunk::weighted(&lanes, &w, &phi, &rate);
+                for v in [chunk.x, chunk.y, chunk.z, chunk.phi, chunk.rate] {
+                    reference.extend(v.iter().map(|x| x.to_bits()));
+                }
+            }
+            let work = || Placed { rule, tri, density: &density };
+            // lanes past the rule's end differ (+z against a corner) but weigh nothing
+            let live = |bits: Vec<u64>| -> Vec<u64> {
+                bits.chunks(CHUNK)
+                    .enumerate()
+                    .flat_map(|(k, lane)| {
+                        let chunk = k / 5;
+                        let n = rule.len.saturating_sub(chunk * CHUNK).min(CHUNK);
+                        lane[..n].to_vec()
+                    })
+                    .collect()
+            };
+            let (plain, fast) = (live(work().run()), live(vectorized(work())));
+            assert_eq!(plain, live(reference), "{} nodes: placed ≠ scalar reference", rule.len);
+            assert_eq!(plain, fast, "{} nodes: the AVX2 build differs", rule.len);
         }
     }
 

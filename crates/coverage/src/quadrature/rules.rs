@@ -73,8 +73,8 @@ pub(super) const SHORT_ARC: f64 = 0.5;
 /// The fixed rules, built once.
 #[derive(Debug, Clone)]
 pub(crate) struct Rules {
-    pub(super) high: RuleLanes,
-    pub(super) low: RuleLanes,
+    pub(crate) high: RuleLanes,
+    pub(crate) low: RuleLanes,
 }
 
 impl Rules {
@@ -116,7 +116,7 @@ impl RuleLanes {
 
     /// The nodes on `tri` as unit vectors and weights (the scalar reference of
     /// [`crate::nodes::place_triangle`]).
-    pub(super) fn place(&self, tri: &[Vec3; 3]) -> ([Vec3; MAX_NODES], [f64; MAX_NODES]) {
+    pub(crate) fn place(&self, tri: &[Vec3; 3]) -> ([Vec3; MAX_NODES], [f64; MAX_NODES]) {
         let half_det = half_det(tri);
         let mut us = [Vec3::zeros(); MAX_NODES];
         let mut weights = [0.0; MAX_NODES];
