@@ -372,8 +372,8 @@ impl Density for DensityField {
 impl FrozenDensity for FrozenField {
     #[inline]
     fn sample(&self, u: &Vec3, ln_scale: f64) -> DensitySample {
-        let (mut value, mut rate) = ([0.0], [0.0]);
-        self.sample_many(std::slice::from_ref(u), ln_scale, true, &mut value, &mut rate);
+        let (value, rate) =
+            self.sample_lanes(&Lanes::load(std::slice::from_ref(u)), ln_scale, true);
         DensitySample { value: value[0], rate: rate[0] }
     }
 
@@ -383,9 +383,7 @@ impl FrozenDensity for FrozenField {
 
     #[inline]
     fn value(&self, u: &Vec3, ln_scale: f64) -> f64 {
-        let (mut value, mut unused) = ([0.0], [0.0]);
-        self.sample_many(std::slice::from_ref(u), ln_scale, false, &mut value, &mut unused);
-        value[0]
+        self.sample_lanes(&Lanes::load(std::slice::from_ref(u)), ln_scale, false).0[0]
     }
 
     // always: it must be compiled inside `crate::simd::vectorized`'s AVX2 function

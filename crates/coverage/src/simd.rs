@@ -1,6 +1,6 @@
 //! Runtime dispatch of the node loops to AVX2.
 //!
-//! The loops of [`crate::nodes`] and of the density's `sample_many` are written
+//! The loops of [`crate::nodes`] and of the density's `sample_lanes` are written
 //! branch-free over fixed chunks so that the compiler vectorizes them. The baseline
 //! x86-64 target only has SSE2 (two lanes); when the CPU has AVX2 (four lanes) the same
 //! code, compiled a second time with that feature enabled, is run instead. Rust never

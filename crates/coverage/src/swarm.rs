@@ -201,7 +201,9 @@ impl SwarmEvaluator {
 
     /// [`Self::evaluate`] into `out`, reusing its cells' storage: a simulator that hands
     /// the last step's evaluation back keeps its cells' vectors and the two big arrays
-    /// (only small per-cell temporaries of the quadrature remain). On error `out` has no
+    /// (the quadrature's per-cell buffers are per thread; a cell still allocates its list
+    /// of neighbour Jacobian blocks, and a heap where its triangles need refining). On
+    /// error `out` has no
     /// integrals and its cells are unspecified.
     pub fn evaluate_into<D: Density>(
         &mut self,
