@@ -268,6 +268,27 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
     }
 
+    /// One chunk of nodes when the rule fits in it (Gauss–Kronrod 3/7): the density and
+    /// kernels once for both sums. In that rule's layout the Gauss nodes (lanes 2, 3, 6)
+    /// are summed in the order a chunk of their own would sum them (see
+    /// `nodes::sum_chunk`), so the result is the same bits as evaluating them again.
+    #[inline]
+    fn accumulate_kronrod_gauss(
+        &self,
+        us: &[Vec3],
+        wk: &[f64],
+        wg: &[f64],
+        kronrod: &mut [f64; ARC_K],
+        gauss: &mut [f64; ARC_K],
+    ) {
+        if us.len() == 7 && wg.iter().map(|w| *w != 0.0).eq(GK7_GAUSS_LANES) {
+            crate::simd::vectorized(ArcPair { integrand: self, us, wk, wg, kronrod, gauss });
+        } else {
+            self.accumulate_nodes(us, wk, kronrod);
+            crate::quadrature::gauss_subset_sum(self, us, wg, gauss);
+        }
+    }
+
     fn error_norm(&self, e: &[f64; ARC_K]) -> f64 {
         e.iter().fold(0.0, |m, x| m.max(x.abs()))
     }
@@ -287,6 +308,44 @@ impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &unused);
             nodes::accumulate_arc(&chunk, site, neighbour, terms, self.exact, acc);
         }
+    }
+}
+
+/// Which lanes of Gauss–Kronrod 3/7's chunk are Gauss nodes (±0.77, 0).
+const GK7_GAUSS_LANES: [bool; 7] = [false, false, true, true, false, false, true];
+
+/// [`ArcIntegrand`]'s Kronrod and Gauss sums of one chunk, for [`crate::simd::vectorized`].
+struct ArcPair<'a, 'b, F> {
+    integrand: &'a ArcIntegrand<'b, F>,
+    us: &'a [Vec3],
+    wk: &'a [f64],
+    wg: &'a [f64],
+    kronrod: &'a mut [f64; ARC_K],
+    gauss: &'a mut [f64; ARC_K],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let f = self.integrand;
+        let lanes = Lanes::load(self.us);
+        let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+        let kronrod = nodes::Chunk::weighted(&lanes, &lane_weights(self.wk), &phi, &unused);
+        let mut keep = [false; nodes::CHUNK];
+        for (k, w) in keep.iter_mut().zip(self.wg) {
+            *k = *w != 0.0;
+        }
+        let gauss =
+            nodes::Chunk::weighted_where(&lanes, &lane_weights(self.wg), &phi, &unused, &keep);
+        nodes::accumulate_arc_twice(
+            (&kronrod, self.kronrod),
+            (&gauss, self.gauss),
+            &f.site,
+            &f.neighbour,
+            f.series_terms,
+            f.exact,
+        );
     }
 }
 
@@ -499,5 +558,64 @@ fn integrate_with<F: FrozenDensity>(
         degenerate,
         cost_gradient: -2.0 * r * t_phys,
         triangles: u32::try_from(triangles).unwrap_or(u32::MAX),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::{DensityField, Hotspot};
+    use crate::geometry::Spherical;
+
+    /// The arc integrand with the default `accumulate_kronrod_gauss`: the Gauss nodes
+    /// evaluated again, on their own.
+    struct Separately<'a, F>(&'a ArcIntegrand<'a, F>);
+
+    impl<F: FrozenDensity> Integrand<ARC_K> for Separately<'_, F> {
+        fn eval(&self, u: &Vec3) -> [f64; ARC_K] {
+            self.0.eval(u)
+        }
+        fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
+            self.0.accumulate_nodes(us, weights, acc);
+        }
+        fn error_norm(&self, err: &[f64; ARC_K]) -> f64 {
+            self.0.error_norm(err)
+        }
+        fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
+            self.0.plan(ends, size)
+        }
+    }
+
+    #[test]
+    fn arcs_evaluate_shared_gauss_nodes_once_for_the_same_bits() {
+        let field = DensityField {
+            floor: 0.01,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 0.3, 10.0)],
+        };
+        let density = field.freeze(8.0, 0.0);
+        let site = Spherical { polar: 0.55, azimuth: 0.05 }.unit();
+        // arcs under 0.5 rad: Gauss–Kronrod 3/7, bisected near the hot spot
+        let arcs = [((0.5, 0.0), (0.62, 0.2)), ((0.3, -0.4), (0.4, 0.3))];
+        for (k, (from, to)) in arcs.into_iter().enumerate() {
+            let a = Spherical { polar: from.0, azimuth: from.1 }.unit();
+            let b = Spherical { polar: to.0, azimuth: to.1 }.unit();
+            let g = ArcIntegrand {
+                site,
+                neighbour: Spherical { polar: 0.7, azimuth: 0.1 * k as f64 }.unit(),
+                density: &density,
+                ln_scale: 0.0,
+                features: &[],
+                trust_tol: None, // never Gauss–Legendre alone
+                series_terms: Kernel::terms_for(0.1),
+                exact: false,
+            };
+            for tol in [1e-4, 1e-9, 1e-12] {
+                let once = integrate_arc(&a, &b, &g, tol, 10);
+                let twice = integrate_arc(&a, &b, &Separately(&g), tol, 10);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&once), bits(&twice), "arc {k}, tol {tol:e}");
+                assert!(once.iter().all(|x| x.is_finite()) && once[0] != 0.0);
+            }
+        }
     }
 }

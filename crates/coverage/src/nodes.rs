@@ -62,12 +62,29 @@ impl Chunk {
         phi: &[f64; CHUNK],
         rate: &[f64; CHUNK],
     ) -> Self {
+        let mut keep = [false; CHUNK];
+        for (i, k) in keep.iter_mut().enumerate() {
+            *k = i < lanes.len;
+        }
+        Chunk::weighted_where(lanes, weights, phi, rate, &keep)
+    }
+
+    /// [`Chunk::weighted`] with only the lanes where `keep` is set (the others get
+    /// φ·w = ∂φ/∂t·w = 0 whatever φ is there).
+    #[inline(always)]
+    pub fn weighted_where(
+        lanes: &Lanes,
+        weights: &[f64; CHUNK],
+        phi: &[f64; CHUNK],
+        rate: &[f64; CHUNK],
+        keep: &[bool; CHUNK],
+    ) -> Self {
         let mut chunk = Chunk { x: lanes.x, y: lanes.y, z: lanes.z, ..Chunk::default() };
         for i in 0..CHUNK {
             // a bit mask rather than a select (φ may be infinite past the end)
-            let keep = if i < lanes.len { u64::MAX } else { 0 };
-            chunk.phi[i] = f64::from_bits((phi[i] * weights[i]).to_bits() & keep);
-            chunk.rate[i] = f64::from_bits((rate[i] * weights[i]).to_bits() & keep);
+            let mask = if keep[i] { u64::MAX } else { 0 };
+            chunk.phi[i] = f64::from_bits((phi[i] * weights[i]).to_bits() & mask);
+            chunk.rate[i] = f64::from_bits((rate[i] * weights[i]).to_bits() & mask);
         }
         chunk
     }
@@ -263,6 +280,28 @@ pub(crate) fn accumulate_arc(
     acc: &mut [f64; ARC_K],
 ) {
     let kern = chunk.kernels(site, terms, exact);
+    arc_columns(chunk, &kern, neighbour, acc);
+}
+
+/// [`accumulate_arc`] of one chunk of nodes under two weightings, `first` and
+/// `second` (the same nodes, φ·w differing): the kernels are computed once.
+#[inline(always)]
+pub(crate) fn accumulate_arc_twice(
+    first: (&Chunk, &mut [f64; ARC_K]),
+    second: (&Chunk, &mut [f64; ARC_K]),
+    site: &Vec3,
+    neighbour: &Vec3,
+    terms: usize,
+    exact: bool,
+) {
+    let kern = first.0.kernels(site, terms, exact);
+    arc_columns(first.0, &kern, neighbour, first.1);
+    arc_columns(second.0, &kern, neighbour, second.1);
+}
+
+/// The columns of [`accumulate_arc`] from the chunk's φ·w and its nodes' kernels.
+#[inline(always)]
+fn arc_columns(chunk: &Chunk, kern: &Kernels, neighbour: &Vec3, acc: &mut [f64; ARC_K]) {
     let n = neighbour;
     let mut cols = [[0.0; CHUNK]; ARC_K];
     for i in 0..CHUNK {

@@ -102,6 +102,22 @@ pub(crate) trait Integrand<const K: usize> {
             axpy(acc, *w, &self.eval(u));
         }
     }
+    /// `kronrod +=` the nodes `us` under the weights `wk`, and `gauss +=` the same under
+    /// `wg`, which is exactly 0 on the nodes that are not the Gauss rule's: the same
+    /// sums as [`Integrand::accumulate_nodes`] on the Gauss nodes alone, in their order.
+    /// An integrand may evaluate the shared nodes once.
+    #[inline]
+    fn accumulate_kronrod_gauss(
+        &self,
+        us: &[Vec3],
+        wk: &[f64],
+        wg: &[f64],
+        kronrod: &mut [f64; K],
+        gauss: &mut [f64; K],
+    ) {
+        self.accumulate_nodes(us, wk, kronrod);
+        gauss_subset_sum(self, us, wg, gauss);
+    }
     /// `acc +=` the triangle rule `rule` on `tri` (radially projected, see the module
     /// docs); an integrand may place the nodes itself, in lanes.
     #[inline]
@@ -126,6 +142,22 @@ pub(crate) trait Integrand<const K: usize> {
     fn least_error(&self, _tri: &[Vec3; 3], _size: f64) -> f64 {
         0.0
     }
+}
+
+/// `acc +=` the nodes of `us` whose weight in `wg` is not 0, under those weights (the
+/// Gauss half of [`Integrand::accumulate_kronrod_gauss`], evaluated on its own).
+pub(crate) fn gauss_subset_sum<const K: usize, F: Integrand<K> + ?Sized>(
+    f: &F,
+    us: &[Vec3],
+    wg: &[f64],
+    acc: &mut [f64; K],
+) {
+    let (mut gauss_us, mut weights, mut count) = ([Vec3::zeros(); 8], [0.0; 8], 0);
+    for (u, w) in us.iter().zip(wg).filter(|(_, w)| **w != 0.0) {
+        (gauss_us[count], weights[count]) = (*u, *w);
+        count += 1;
+    }
+    f.accumulate_nodes(&gauss_us[..count], &weights[..count], acc);
 }
 
 /// det(a, b, c)/2 of a triangle of unit vectors, as a·((b−a)×(c−a))/2: the differences
@@ -385,30 +417,25 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         f.accumulate_nodes(&us, &weights, &mut acc);
         return acc;
     }
-    // The Kronrod nodes in one batch, then the Gauss subset in another (3 of 7 or 7 of
-    // 15 nodes again: cheaper than evaluating one node at a time).
+    // The Kronrod nodes, and the Gauss subset's sum (an integrand may reuse the shared
+    // nodes' values, see `accumulate_kronrod_gauss`).
     let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
     let (mut us, mut wk, mut wg) = ([Vec3::zeros(); 15], [0.0; 15], [0.0; 15]);
-    let (mut gauss_us, mut count, mut gauss_count) = ([Vec3::zeros(); 8], 0, 0);
+    let mut count = 0;
     for &(x, w_kronrod, w_gauss) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
             let (u, jac) = chord.node(mid, half, s);
-            (us[count], wk[count]) = (u, w_kronrod * jac);
+            (us[count], wk[count], wg[count]) = (u, w_kronrod * jac, w_gauss * jac);
             count += 1;
-            if w_gauss != 0.0 {
-                (gauss_us[gauss_count], wg[gauss_count]) = (u, w_gauss * jac);
-                gauss_count += 1;
-            }
         }
     }
-    let mut kronrod = [0.0; K];
-    f.accumulate_nodes(&us[..count], &wk[..count], &mut kronrod);
+    let (mut kronrod, mut gauss) = ([0.0; K], [0.0; K]);
     if depth == 0 {
+        f.accumulate_nodes(&us[..count], &wk[..count], &mut kronrod);
         return kronrod;
     }
-    let mut gauss = [0.0; K];
-    f.accumulate_nodes(&gauss_us[..gauss_count], &wg[..gauss_count], &mut gauss);
+    f.accumulate_kronrod_gauss(&us[..count], &wk[..count], &wg[..count], &mut kronrod, &mut gauss);
     let mut diff = kronrod;
     axpy(&mut diff, -1.0, &gauss);
     if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {
