@@ -181,6 +181,10 @@ impl<F: FrozenDensity> Integrand<AREA_K> for AreaIntegrand<'_, F> {
         Plan::a_priori(self.features, points, size, self.trust_tol, false)
     }
 
+    fn plan_triangles(&self, tris: &[[Vec3; 3]], sizes: &[f64], plans: &mut [Plan]) {
+        Plan::a_priori_triangles(self.features, tris, sizes, self.trust_tol, plans);
+    }
+
     /// Over a floor the integrand contains the geometry alone (floor × kernels), on which
     /// Radon and Dunavant can agree by luck on a large triangle: the estimate is kept
     /// above the geometry's envelope times ∫floor. In a sweep of random 10–300-agent
@@ -476,7 +480,7 @@ fn integrate_with<F: FrozenDensity>(
     // First pass: every fan triangle once, for the tolerance's scale and T/m.
     fan_triangles(cell, triangles);
     regions.clear();
-    regions.extend(triangles.iter().map(|t| Region::new(*t, 0, cfg.max_depth, &f)));
+    Region::push_all(regions, triangles, 0, cfg.max_depth, &f);
     let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
     let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
     if mass_est > DEGENERATE_MASS_RATIO * plain_est {

@@ -23,7 +23,7 @@ use crate::geometry::Vec3;
 mod model;
 mod rules;
 
-pub(crate) use model::{Plan, TrustedRule, geometry_envelope};
+pub(crate) use model::{PLAN_LANES, Plan, TrustedRule, geometry_envelope};
 use rules::{GK7, GK15, GL5, SHORT_ARC};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};
 
@@ -137,6 +137,13 @@ pub(crate) trait Integrand<const K: usize> {
     fn plan(&self, _points: &[Vec3], _size: f64) -> Plan {
         Plan::default()
     }
+    /// [`Integrand::plan`] of several triangles (at most [`PLAN_LANES`]; `sizes` their
+    /// extents) into `plans`; an integrand may plan them together.
+    fn plan_triangles(&self, tris: &[[Vec3; 3]], sizes: &[f64], plans: &mut [Plan]) {
+        for ((tri, size), plan) in tris.iter().zip(sizes).zip(plans) {
+            *plan = self.plan(tri, *size);
+        }
+    }
     /// The least error the pair's estimate may claim on a triangle (in the units of
     /// `error_norm`; see [`Region`]'s `error`). The default: none.
     fn least_error(&self, _tri: &[Vec3; 3], _size: f64) -> f64 {
@@ -213,10 +220,45 @@ pub(crate) struct Region<const K: usize> {
 }
 
 impl<const K: usize> Region<K> {
+    #[cfg(test)]
     pub(crate) fn new<F: Integrand<K>>(tri: [Vec3; 3], depth: u32, max_depth: u32, f: &F) -> Self {
-        let rules = Rules::get();
         let size = extent(&tri);
         let plan = f.plan(&tri, size);
+        Region::planned(tri, depth, max_depth, f, size, plan)
+    }
+
+    /// `regions +=` the triangles `tris` at `depth`, planned together
+    /// ([`Integrand::plan_triangles`]): each the same as if planned alone.
+    pub(crate) fn push_all<F: Integrand<K>>(
+        regions: &mut Vec<Self>,
+        tris: &[[Vec3; 3]],
+        depth: u32,
+        max_depth: u32,
+        f: &F,
+    ) {
+        for batch in tris.chunks(PLAN_LANES) {
+            let mut sizes = [0.0; PLAN_LANES];
+            for (size, tri) in sizes.iter_mut().zip(batch) {
+                *size = extent(tri);
+            }
+            let mut plans = [Plan::default(); PLAN_LANES];
+            f.plan_triangles(batch, &sizes[..batch.len()], &mut plans[..batch.len()]);
+            for ((tri, size), plan) in batch.iter().zip(sizes).zip(plans) {
+                regions.push(Region::planned(*tri, depth, max_depth, f, size, plan));
+            }
+        }
+    }
+
+    /// The region of `tri`, whose extent is `size`, under `plan`.
+    fn planned<F: Integrand<K>>(
+        tri: [Vec3; 3],
+        depth: u32,
+        max_depth: u32,
+        f: &F,
+        size: f64,
+        plan: Plan,
+    ) -> Self {
+        let rules = Rules::get();
         let forced = depth < max_depth && plan.must_split;
         if !forced && let Some(trusted) = plan.rule {
             let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
@@ -319,16 +361,17 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         let [a, b, c] = regions[idx].tri;
         let depth = regions[idx].depth + 1;
         let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
-        for child in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
-            let r = Region::new(child, depth, max_depth, f);
+        let first_child = regions.len();
+        let children = [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]];
+        Region::push_all(regions, &children, depth, max_depth, f);
+        for (k, r) in regions.iter().enumerate().skip(first_child) {
             let e = r.error(f);
             if e.is_infinite() {
                 forced += 1;
             } else {
                 total_err += e;
             }
-            heap.push(ByError(e, regions.len()));
-            regions.push(r);
+            heap.push(ByError(e, k));
             alive.push(true);
         }
         evaluated += 4;

@@ -44,7 +44,29 @@ impl Plan {
             arc: arc && trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
         }
     }
+
+    /// [`Plan::a_priori`] of up to [`PLAN_LANES`] triangles (`sizes` their extents) into
+    /// `plans`: the same plans, made together ([`Smoothness::of_triangles`]).
+    pub(crate) fn a_priori_triangles(
+        features: &[DensityFeature],
+        tris: &[[Vec3; 3]],
+        sizes: &[f64],
+        trust_tol: Option<f64>,
+        plans: &mut [Plan],
+    ) {
+        let smoothness = Smoothness::of_triangles(features, tris, sizes);
+        for (plan, s) in plans.iter_mut().zip(&smoothness).take(tris.len()) {
+            *plan = Plan {
+                must_split: s.unresolved,
+                rule: trust_tol.and_then(|t| TrustedRule::for_region(s, t)),
+                arc: false,
+            };
+        }
+    }
 }
+
+/// Most triangles planned together ([`Plan::a_priori_triangles`]).
+pub(crate) const PLAN_LANES: usize = 8;
 
 /// A single rule trusted a priori, without an error estimate, on a region that is small
 /// against the integrand's local length scales (see [`Smoothness`]). With that ratio
@@ -127,31 +149,63 @@ impl Smoothness {
     /// longer matters. The model is the smaller of the two forms; without a floor the
     /// shares are 1 and the first form (the fastest feature alone) is never larger.
     pub(crate) fn of(features: &[DensityFeature], points: &[Vec3], size: f64) -> Self {
-        let mid = points.iter().sum::<Vec3>().normalize();
-        let geometry = size * GEOMETRY_RATE;
-        let mut ratio = geometry;
-        let mut shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
-        let mut unresolved = false;
+        let (mid, mut smoothness) = Smoothness::geometry(points, size);
         for f in features {
-            let d = crate::geometry::angle_between(&mid, &f.center);
-            unresolved |= size > 1.5 * f.width && d < size + 6.0 * f.width;
-            let inv_w = 1.0 / f.width;
-            let far = d + 0.5 * size;
-            // D is not smooth at the antipode: no a-priori model there
-            let rate =
-                if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
-            let rho = size * (GEOMETRY_RATE + rate);
-            ratio = ratio.max(rho);
-            // every point of the region is within `size` of its midpoint
-            let near = (d - size).max(0.0) * inv_w;
-            let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
-            if share > 0.0 {
-                for (s, n) in shared.iter_mut().zip(MODEL_EXPONENTS) {
-                    *s += share * rho.powi(n);
-                }
+            smoothness.add(f, &mid, size);
+        }
+        smoothness
+    }
+
+    /// [`Smoothness::of`] of several triangles (`sizes` their extents, at most
+    /// [`PLAN_LANES`]): the same arithmetic, with the triangles in the inner loop, so that
+    /// their chains of square roots and divisions overlap.
+    fn of_triangles(
+        features: &[DensityFeature],
+        tris: &[[Vec3; 3]],
+        sizes: &[f64],
+    ) -> [Smoothness; PLAN_LANES] {
+        let mut mids = [Vec3::zeros(); PLAN_LANES];
+        let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 3], unresolved: false }; PLAN_LANES];
+        for ((tri, size), (mid, s)) in tris.iter().zip(sizes).zip(mids.iter_mut().zip(&mut out)) {
+            (*mid, *s) = Smoothness::geometry(tri, *size);
+        }
+        for f in features {
+            for ((mid, size), s) in mids.iter().zip(sizes).zip(&mut out) {
+                s.add(f, mid, *size);
             }
         }
-        Smoothness { ratio, shared, unresolved }
+        out
+    }
+
+    /// The region's midpoint, and the model of the geometry alone.
+    #[inline(always)]
+    fn geometry(points: &[Vec3], size: f64) -> (Vec3, Self) {
+        let mid = points.iter().sum::<Vec3>().normalize();
+        let geometry = size * GEOMETRY_RATE;
+        let shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
+        (mid, Smoothness { ratio: geometry, shared, unresolved: false })
+    }
+
+    /// Feature `f` added to the model of the region around `mid` of extent `size`.
+    #[inline(always)]
+    fn add(&mut self, f: &DensityFeature, mid: &Vec3, size: f64) {
+        let d = crate::geometry::angle_between(mid, &f.center);
+        self.unresolved |= size > 1.5 * f.width && d < size + 6.0 * f.width;
+        let inv_w = 1.0 / f.width;
+        let far = d + 0.5 * size;
+        // D is not smooth at the antipode: no a-priori model there
+        let rate =
+            if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
+        let rho = size * (GEOMETRY_RATE + rate);
+        self.ratio = self.ratio.max(rho);
+        // every point of the region is within `size` of its midpoint
+        let near = (d - size).max(0.0) * inv_w;
+        let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
+        if share > 0.0 {
+            for (s, n) in self.shared.iter_mut().zip(MODEL_EXPONENTS) {
+                *s += share * rho.powi(n);
+            }
+        }
     }
 
     /// ρ^n, or the share-weighted form where smaller, for [`MODEL_EXPONENTS`]`[k]`.
@@ -214,6 +268,49 @@ mod tests {
     /// of their peak (the share-weighted form), from their peak to 60 widths away,
     /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
     /// by [`Plan::must_split`] before any rule is trusted).
+    /// Triangles planned together get the plans, and the very models, of triangles
+    /// planned alone: near and far from hot spots, over a floor and without one, up to
+    /// the antipode.
+    #[test]
+    fn triangles_planned_together_are_planned_as_alone() {
+        let mut rnd = crate::testing::uniform(0x5851_f42d_4c95_7f2d);
+        let mut unit = || Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+        let (mut checked, mut kinds) = (0, std::collections::BTreeSet::new());
+        for round in 0..300 {
+            let features: Vec<DensityFeature> = (0..round % 4)
+                .map(|k| DensityFeature {
+                    center: unit(),
+                    width: [0.01, 0.05, 0.3, 1.0][(round + k) % 4],
+                    ln_peak_over_floor: [f64::INFINITY, 3.0, 0.5][(round / 4 + k) % 3],
+                })
+                .collect();
+            let spread = [0.003, 0.03, 0.3, 1.0][round % 4];
+            let n = 1 + round % PLAN_LANES;
+            let tris: Vec<[Vec3; 3]> = (0..n)
+                .map(|_| {
+                    let a = unit();
+                    [a, (a + unit() * spread).normalize(), (a + unit() * spread).normalize()]
+                })
+                .collect();
+            let sizes: Vec<f64> = tris.iter().map(|t| super::super::extent(t)).collect();
+            let together = Smoothness::of_triangles(&features, &tris, &sizes);
+            let tol = Some([1e-6, 1e-8, 1e-10][round % 3]);
+            let mut plans = [Plan::default(); PLAN_LANES];
+            Plan::a_priori_triangles(&features, &tris, &sizes, tol, &mut plans);
+            for (k, (tri, size)) in tris.iter().zip(&sizes).enumerate() {
+                let alone = Smoothness::of(&features, tri, *size);
+                let bits =
+                    |s: &Smoothness| (s.ratio.to_bits(), s.shared.map(f64::to_bits), s.unresolved);
+                assert_eq!(bits(&together[k]), bits(&alone), "round {round}, triangle {k}");
+                let plan = Plan::a_priori(&features, tri, *size, tol, false);
+                assert_eq!(plans[k], plan, "round {round}, triangle {k}");
+                kinds.insert(format!("{:?} {}", plan.rule, plan.must_split));
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000 && kinds.len() >= 4, "{checked} triangles, plans {kinds:?}");
+    }
+
     #[test]
     fn trusted_rules_stay_within_their_error_model() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
