@@ -41,7 +41,7 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, Plan, QuadratureConfig, Region, RuleLanes, geometry_envelope, half_det,
+    Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, geometry_envelope, half_det,
     integrate_arc, integrate_regions,
 };
 
@@ -410,6 +410,7 @@ struct CellScratch {
     features: Vec<DensityFeature>,
     triangles: Vec<[Vec3; 3]>,
     regions: Vec<Region<AREA_K>>,
+    refinement: Refinement,
 }
 
 thread_local! {
@@ -438,9 +439,25 @@ pub fn integrate_frozen<F: FrozenDensity>(
 ) -> CellIntegrals {
     // taken, not borrowed: nothing is held across the work below
     let mut scratch = SCRATCH.with(|s| s.take());
-    let out = integrate_with(dome, cell, density, what, cfg, &mut scratch);
+    let out = integrate_with(dome, cell, density, what, cfg, &mut scratch, Vec::new());
     SCRATCH.with(|s| *s.borrow_mut() = scratch);
     out
+}
+
+/// [`integrate_frozen`] over `out`, reusing its list of neighbour Jacobian blocks (the
+/// swarm path integrates every cell into the last step's results).
+pub fn integrate_frozen_into<F: FrozenDensity>(
+    dome: &Hemisphere,
+    cell: &GeodesicCell,
+    density: &F,
+    what: Derivatives,
+    cfg: &QuadratureConfig,
+    out: &mut CellIntegrals,
+) {
+    let blocks = std::mem::take(&mut out.dc_dp_neighbours);
+    let mut scratch = SCRATCH.with(|s| s.take());
+    *out = integrate_with(dome, cell, density, what, cfg, &mut scratch, blocks);
+    SCRATCH.with(|s| *s.borrow_mut() = scratch);
 }
 
 fn integrate_with<F: FrozenDensity>(
@@ -450,10 +467,11 @@ fn integrate_with<F: FrozenDensity>(
     what: Derivatives,
     cfg: &QuadratureConfig,
     scratch: &mut CellScratch,
+    mut dc_dp_neighbours: Vec<(u32, Mat3)>,
 ) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let CellScratch { features, triangles, regions } = scratch;
+    let CellScratch { features, triangles, regions, refinement } = scratch;
     let ln_scale = density.scale_and_features(cell, features);
     let features = &features[..];
     let size = cell.security_angle().max(1e-12);
@@ -487,8 +505,14 @@ fn integrate_with<F: FrozenDensity>(
         f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
     }
     let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
-    let (acc, triangles) =
-        integrate_regions(regions, &f, budget, cfg.max_depth, cfg.max_triangles as usize);
+    let (acc, triangles) = integrate_regions(
+        regions,
+        refinement,
+        &f,
+        budget,
+        cfg.max_depth,
+        cfg.max_triangles as usize,
+    );
 
     let plain = acc[PLAIN];
     let m_hat = acc[MASS];
@@ -505,7 +529,7 @@ fn integrate_with<F: FrozenDensity>(
 
     let mut dc_dt = Vec3::zeros();
     let mut dc_dp_self = Mat3::zeros();
-    let mut dc_dp_neighbours = Vec::new();
+    dc_dp_neighbours.clear();
     if what >= Derivatives::Time {
         dc_dt = (vec_at(&acc, T_RATE) * r - delta * acc[MASS_RATE]) / m_eff;
     }

@@ -12,7 +12,7 @@ use crate::density::Density;
 use crate::error::CoverageError;
 use crate::geometry::{Hemisphere, Vec3, tangent_part};
 use crate::grid::UnitGrid;
-use crate::integrals::{CellIntegrals, Derivatives, integrate_frozen};
+use crate::integrals::{CellIntegrals, Derivatives, integrate_frozen, integrate_frozen_into};
 use crate::laws::{Gains, Law, compose, normal_term, tracking_term};
 use crate::quadrature::QuadratureConfig;
 
@@ -66,16 +66,16 @@ where
     }
 }
 
-/// `a[i] = f(i)` for every i, in parallel with the `parallel` feature.
-fn par_fill<T: Send, F: Fn(usize) -> T + Sync + Send>(a: &mut [T], f: F) {
+/// `f(i, &mut a[i])` for every element, across the cores.
+fn par_each<T: Send, F: Fn(usize, &mut T) + Sync + Send>(a: &mut [T], f: F) {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        a.par_iter_mut().enumerate().for_each(|(i, x)| *x = f(i));
+        a.par_iter_mut().enumerate().for_each(|(i, x)| f(i, x));
     }
     #[cfg(not(feature = "parallel"))]
     {
-        a.iter_mut().enumerate().for_each(|(i, x)| *x = f(i));
+        a.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
     }
 }
 
@@ -199,12 +199,11 @@ impl SwarmEvaluator {
         Ok(out)
     }
 
-    /// [`Self::evaluate`] into `out`, reusing its cells' storage: a simulator that hands
-    /// the last step's evaluation back keeps its cells' vectors and the two big arrays
-    /// (the quadrature's per-cell buffers are per thread; a cell still allocates its list
-    /// of neighbour Jacobian blocks, and a heap where its triangles need refining). On
-    /// error `out` has no
-    /// integrals and its cells are unspecified.
+    /// [`Self::evaluate`] into `out`, reusing its storage: a simulator that hands the
+    /// last step's evaluation back keeps its cells' vectors, the two big arrays and each
+    /// cell's list of neighbour Jacobian blocks (the quadrature's buffers, refinement's
+    /// included, are per thread), so a step allocates only where a list outgrows the
+    /// last. On error `out` has no integrals and its cells are unspecified.
     pub fn evaluate_into<D: Density>(
         &mut self,
         dome: &Hemisphere,
@@ -222,11 +221,13 @@ impl SwarmEvaluator {
         let frozen = density.freeze(dome.radius, t);
         let cfg = self.cfg;
         let cells = &out.cells;
-        let integrate = |i: usize| integrate_frozen(dome, &cells[i], &frozen, what, &cfg);
         if out.integrals.len() == cells.len() {
-            par_fill(&mut out.integrals, integrate);
+            par_each(&mut out.integrals, |i, slot| {
+                integrate_frozen_into(dome, &cells[i], &frozen, what, &cfg, slot);
+            });
         } else {
-            out.integrals = par_map(cells.len(), integrate);
+            out.integrals =
+                par_map(cells.len(), |i| integrate_frozen(dome, &cells[i], &frozen, what, &cfg));
         }
         Ok(())
     }

@@ -304,6 +304,13 @@ impl Ord for ByError {
     }
 }
 
+/// The working storage of [`integrate_regions`]' refinement, kept between calls.
+#[derive(Debug, Default)]
+pub(crate) struct Refinement {
+    heap: std::collections::BinaryHeap<ByError>,
+    alive: Vec<bool>,
+}
+
 /// Globally adaptive ∫ f dΩ over a set of spherical triangles: always split the
 /// triangle with the largest estimated error (forced ones first) until the total
 /// estimate is within `tol`, no triangle may be split further (`max_depth`), or
@@ -311,6 +318,7 @@ impl Ord for ByError {
 /// and the number of triangles evaluated.
 pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
     regions: &mut Vec<Region<K>>,
+    refinement: &mut Refinement,
     f: &F,
     tol: f64,
     max_depth: u32,
@@ -340,9 +348,11 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         }
         return (acc, evaluated);
     }
-    let mut heap: std::collections::BinaryHeap<ByError> =
-        regions.iter().enumerate().map(|(i, r)| ByError(r.error(f), i)).collect();
-    let mut alive = vec![true; regions.len()];
+    let Refinement { heap, alive } = refinement;
+    heap.clear();
+    heap.extend(regions.iter().enumerate().map(|(i, r)| ByError(r.error(f), i)));
+    alive.clear();
+    alive.resize(regions.len(), true);
     // Forced splits are bounded by geometry (and max_depth); `max_regions` caps the
     // splits driven by the error estimate.
     let mut estimated_splits = 0usize;
@@ -376,7 +386,7 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
         }
         evaluated += 4;
     }
-    (sum_values(regions, &alive), evaluated)
+    (sum_values(regions, alive), evaluated)
 }
 
 /// ∫ f dΩ over one spherical triangle (counter-clockwise unit vectors) to an absolute
@@ -388,7 +398,8 @@ pub(crate) fn integrate_triangle<const K: usize, F: Integrand<K>>(
     tol: f64,
     max_depth: u32,
 ) -> ([f64; K], usize) {
-    integrate_regions(&mut vec![Region::new(tri, 0, max_depth, f)], f, tol, max_depth, usize::MAX)
+    let mut regions = vec![Region::new(tri, 0, max_depth, f)];
+    integrate_regions(&mut regions, &mut Refinement::default(), f, tol, max_depth, usize::MAX)
 }
 
 /// ∫ f dα along the minor great-circle arc from `a` to `b` (unit vectors), adaptively
