@@ -418,35 +418,14 @@ impl FrozenDensity for FrozenField {
         ln_scale: f64,
         with_rate: bool,
     ) -> ([f64; LANES], [f64; LANES]) {
-        let (x, y, z) = (&lanes.x, &lanes.y, &lanes.z);
         let mut values = [crate::fastmath::exp(self.ln_floor - ln_scale); LANES];
         let mut rates = [0.0; LANES];
-        // no branch per lane: the loops vectorize (see `crate::simd`)
         for h in &self.hotspots {
             let shift = h.ln_amplitude - ln_scale;
-            let c = h.center;
-            let (mut e, mut k) = ([0.0; LANES], [0.0; LANES]);
-            for i in 0..LANES {
-                let (cx, cy, cz) =
-                    (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
-                let sin = (cx * cx + cy * cy + cz * cz).sqrt();
-                let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
-                let theta = crate::fastmath::angle_of_norm(sin, cos);
-                e[i] = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
-                // θ/sinθ for eq 29 (in this loop even without the rate: a second
-                // pass over the lanes costs more than the division)
-                k[i] = theta_over_sin_given(theta, sin);
-            }
-            for i in 0..LANES {
-                values[i] += e[i];
-            }
             if with_rate {
-                // eq 29: ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
-                let d = h.center_rate;
-                for i in 0..LANES {
-                    let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
-                    rates[i] += e[i] * (2.0 * h.inv_sigma2 * k[i] * along + h.amplitude_rate);
-                }
+                hotspot_lanes::<true>(h, shift, lanes, &mut values, &mut rates);
+            } else {
+                hotspot_lanes::<false>(h, shift, lanes, &mut values, &mut rates);
             }
         }
         (values, rates)
@@ -498,6 +477,36 @@ impl FrozenDensity for FrozenField {
 
 /// Hot spots whose distance to a cell [`FrozenField::scale_and_features`] keeps.
 const KEPT_DISTANCES: usize = 8;
+
+/// One hot spot's φ (and, when `RATE`, ∂φ/∂t, eq 29) added to every lane, in one loop
+/// over the lanes: no branch per lane, so it vectorizes (see [`crate::simd`]), and one
+/// loop rather than one per quantity, so that the lanes' values stay in registers.
+#[inline(always)]
+fn hotspot_lanes<const RATE: bool>(
+    h: &FrozenHotspot,
+    shift: f64,
+    lanes: &Lanes,
+    values: &mut [f64; LANES],
+    rates: &mut [f64; LANES],
+) {
+    let (x, y, z) = (&lanes.x, &lanes.y, &lanes.z);
+    let (c, d) = (h.center, h.center_rate);
+    for i in 0..LANES {
+        let (cx, cy, cz) =
+            (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
+        let sin = (cx * cx + cy * cy + cz * cz).sqrt();
+        let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
+        let theta = crate::fastmath::angle_of_norm(sin, cos);
+        let e = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
+        values[i] += e;
+        if RATE {
+            // ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)
+            let k = theta_over_sin_given(theta, sin);
+            let along = x[i] * d.x + y[i] * d.y + z[i] * d.z;
+            rates[i] += e * (2.0 * h.inv_sigma2 * k * along + h.amplitude_rate);
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {
