@@ -120,12 +120,12 @@ impl Chunk {
         Chunk::weighted(&lanes, &weights, &phi, &rate)
     }
 
-    /// s = u·site, v = u − s·site and the kernels θ, k, dk/ds (see [`Kernel`]): by the
-    /// series with `terms` terms, and, when `exact`, by atan and division for every lane
-    /// outside the series' range (selected per lane, as the tests' scalar reference
-    /// `Kernel::with_terms` does).
+    /// s = u·site, v = u − s·site and the kernels θ, k, and when `DK` dk/ds (see
+    /// [`Kernel`]; 0 otherwise): by the series with `terms` terms, and, when `exact`, by
+    /// atan and division for every lane outside the series' range (selected per lane, as
+    /// the tests' scalar reference `Kernel::with_terms` does).
     #[inline(always)]
-    fn kernels(&self, site: &Vec3, terms: usize, exact: bool) -> Kernels {
+    fn kernels<const DK: bool>(&self, site: &Vec3, terms: usize, exact: bool) -> Kernels {
         let mut out = Kernels::default();
         let mut x2 = [0.0; CHUNK];
         for i in 0..CHUNK {
@@ -142,7 +142,7 @@ impl Chunk {
             for i in 0..CHUNK {
                 out.k[i] = out.k[i] * x2[i] + c;
             }
-            if n > 0 {
+            if DK && n > 0 {
                 let cn = c * n as f64;
                 for i in 0..CHUNK {
                     dk_dx[i] = dk_dx[i] * x2[i] + cn;
@@ -151,18 +151,22 @@ impl Chunk {
         }
         for i in 0..CHUNK {
             out.theta[i] = x2[i].sqrt() * out.k[i];
-            out.dk[i] = -2.0 * out.s[i] * dk_dx[i];
+            if DK {
+                out.dk[i] = -2.0 * out.s[i] * dk_dx[i];
+            }
         }
         if exact {
             for i in 0..CHUNK {
                 let (sin, cos) = (x2[i].sqrt(), out.s[i]);
                 let theta = crate::fastmath::angle_of_norm(sin, cos);
                 let k = theta_over_sin_given(theta, sin);
-                let dk = kernel_dk_given(theta, sin, cos);
                 let series = cos > 0.0 && x2[i] < Kernel::SERIES_MAX_SIN2;
                 out.theta[i] = if series { out.theta[i] } else { theta };
                 out.k[i] = if series { out.k[i] } else { k };
-                out.dk[i] = if series { out.dk[i] } else { dk };
+                if DK {
+                    let dk = kernel_dk_given(theta, sin, cos);
+                    out.dk[i] = if series { out.dk[i] } else { dk };
+                }
             }
         }
         out
@@ -205,7 +209,11 @@ pub(crate) fn accumulate_area(
     parts: AreaParts,
     acc: &mut [f64; AREA_K],
 ) {
-    let kern = chunk.kernels(site, terms, parts.exact);
+    let kern = if parts.jacobian {
+        chunk.kernels::<true>(site, terms, parts.exact)
+    } else {
+        chunk.kernels::<false>(site, terms, parts.exact)
+    };
     accumulate_area_without_jacobian(chunk, &kern, parts.rate || parts.jacobian, acc);
     if !parts.jacobian {
         return;
@@ -279,7 +287,7 @@ pub(crate) fn accumulate_arc(
     exact: bool,
     acc: &mut [f64; ARC_K],
 ) {
-    let kern = chunk.kernels(site, terms, exact);
+    let kern = chunk.kernels::<false>(site, terms, exact);
     arc_columns(chunk, &kern, neighbour, acc);
 }
 
@@ -294,7 +302,7 @@ pub(crate) fn accumulate_arc_twice(
     terms: usize,
     exact: bool,
 ) {
-    let kern = first.0.kernels(site, terms, exact);
+    let kern = first.0.kernels::<false>(site, terms, exact);
     arc_columns(first.0, &kern, neighbour, first.1);
     arc_columns(second.0, &kern, neighbour, second.1);
 }
@@ -515,7 +523,7 @@ mod tests {
                 let u = (site + d).normalize();
                 (chunk.x[i], chunk.y[i], chunk.z[i]) = (u.x, u.y, u.z);
             }
-            let kern = chunk.kernels(&site, 15, true);
+            let kern = chunk.kernels::<true>(&site, 15, true);
             for i in 0..CHUNK {
                 let u = Vec3::new(chunk.x[i], chunk.y[i], chunk.z[i]);
                 let s = u.dot(&site);
