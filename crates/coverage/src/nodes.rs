@@ -214,42 +214,24 @@ pub(crate) fn accumulate_area(
     } else {
         chunk.kernels::<false>(site, terms, parts.exact)
     };
-    accumulate_area_without_jacobian(chunk, &kern, parts.rate || parts.jacobian, acc);
-    if !parts.jacobian {
-        return;
-    }
-    let mut cols = [[0.0; CHUNK]; AREA_K - 10];
-    for i in 0..CHUNK {
-        let (s, k, phi) = (kern.s[i], kern.k[i], chunk.phi[i]);
-        let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let dk = kern.dk[i];
-        let dkphi = dk * phi;
-        let dhphi = (k + s * dk) * phi;
-        cols[0][i] = dkphi * (vx * vx);
-        cols[1][i] = dkphi * (vx * vy);
-        cols[2][i] = dkphi * (vx * vz);
-        cols[3][i] = dkphi * (vy * vy);
-        cols[4][i] = dkphi * (vy * vz);
-        cols[5][i] = dkphi * (vz * vz);
-        cols[6][i] = dhphi * vx;
-        cols[7][i] = dhphi * vy;
-        cols[8][i] = dhphi * vz;
-    }
-    for (a, col) in acc[10..].iter_mut().zip(&cols) {
-        *a += sum_chunk(col);
+    match (parts.jacobian, parts.rate) {
+        (true, _) => area_columns::<true>(chunk, &kern, AREA_K, acc),
+        (false, true) => area_columns::<false>(chunk, &kern, 10, acc),
+        (false, false) => area_columns::<false>(chunk, &kern, 6, acc),
     }
 }
 
-/// The first 10 columns of [`accumulate_area`] (all that Lloyd and TVD-D0 need): φ, hφ,
-/// T, θ²φ, and the rate's 4 when `rate`.
+/// `acc[..used] +=` the first `used` columns of [`accumulate_area`], all in one loop over
+/// the lanes (their values loaded once); the Jacobian's 9 only when `JACOBIAN` (then
+/// `used` = [`AREA_K`]). Lloyd needs 6, TVD-D0 the rate's 4 more.
 #[inline(always)]
-fn accumulate_area_without_jacobian(
+fn area_columns<const JACOBIAN: bool>(
     chunk: &Chunk,
     kern: &Kernels,
-    rate: bool,
+    used: usize,
     acc: &mut [f64; AREA_K],
 ) {
-    let mut cols = [[0.0; CHUNK]; 10];
+    let mut cols = [[0.0; CHUNK]; AREA_K];
     for i in 0..CHUNK {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
@@ -266,8 +248,21 @@ fn accumulate_area_without_jacobian(
         cols[7][i] = krate * vy;
         cols[8][i] = krate * vz;
         cols[9][i] = h * rate;
+        if JACOBIAN {
+            let dk = kern.dk[i];
+            let dkphi = dk * phi;
+            let dhphi = (k + s * dk) * phi;
+            cols[10][i] = dkphi * (vx * vx);
+            cols[11][i] = dkphi * (vx * vy);
+            cols[12][i] = dkphi * (vx * vz);
+            cols[13][i] = dkphi * (vy * vy);
+            cols[14][i] = dkphi * (vy * vz);
+            cols[15][i] = dkphi * (vz * vz);
+            cols[16][i] = dhphi * vx;
+            cols[17][i] = dhphi * vy;
+            cols[18][i] = dhphi * vz;
+        }
     }
-    let used = if rate { 10 } else { 6 };
     for (a, col) in acc.iter_mut().zip(&cols).take(used) {
         *a += sum_chunk(col);
     }
