@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, geometry_envelope, half_det,
-    integrate_arc, integrate_regions,
+    Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
+    geometry_envelope, half_det, integrate_arc, integrate_regions,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -272,6 +272,18 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
     }
 
+    /// The nodes placed in lanes, with [`Chord::node`]'s arithmetic.
+    #[inline]
+    fn accumulate_gauss_legendre(
+        &self,
+        chord: &Chord,
+        mid: f64,
+        half: f64,
+        acc: &mut [f64; ARC_K],
+    ) {
+        crate::simd::vectorized(ArcRule { integrand: self, chord, mid, half, acc });
+    }
+
     /// One chunk of nodes when the rule fits in it (Gauss–Kronrod 3/7): the density and
     /// kernels once for both sums. In that rule's layout the Gauss nodes (lanes 2, 3, 6)
     /// are summed in the order a chunk of their own would sum them (see
@@ -312,6 +324,46 @@ impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &unused);
             nodes::accumulate_arc(&chunk, site, neighbour, terms, self.exact, acc);
         }
+    }
+}
+
+/// Gauss–Legendre 5 of [`ArcIntegrand`] on one segment of a chord, for
+/// [`crate::simd::vectorized`].
+struct ArcRule<'a, 'b, F> {
+    integrand: &'a ArcIntegrand<'b, F>,
+    chord: &'a Chord,
+    mid: f64,
+    half: f64,
+    acc: &'a mut [f64; ARC_K],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for ArcRule<'_, '_, F> {
+    type Output = ();
+    /// [`Chord::node`] lane by lane (lanes past the rule hold +z, as [`Lanes::load`]
+    /// pads them), then the density, kernels and sums.
+    #[inline(always)]
+    fn run(self) {
+        let (f, c) = (self.integrand, self.chord);
+        let (a, step) = (c.a, c.step);
+        let len = GL5.len();
+        let mut lanes =
+            Lanes { x: [0.0; nodes::CHUNK], y: [0.0; nodes::CHUNK], z: [1.0; nodes::CHUNK], len };
+        let mut weights = [0.0; nodes::CHUNK];
+        for i in 0..nodes::CHUNK {
+            let (x, w) = GL5[i.min(len - 1)];
+            let s = self.mid + self.half * x;
+            let (px, py, pz) = (a.x + step.x * s, a.y + step.y * s, a.z + step.z * s);
+            let n2 = px * px + py * py + pz * pz;
+            let norm = n2.sqrt();
+            let inside = i < len;
+            lanes.x[i] = if inside { px / norm } else { 0.0 };
+            lanes.y[i] = if inside { py / norm } else { 0.0 };
+            lanes.z[i] = if inside { pz / norm } else { 1.0 };
+            weights[i] = w * (self.half * c.rate / n2);
+        }
+        let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+        let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
+        nodes::accumulate_arc(&chunk, &f.site, &f.neighbour, f.series_terms, f.exact, self.acc);
     }
 }
 

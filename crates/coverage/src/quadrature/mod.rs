@@ -24,7 +24,8 @@ mod model;
 mod rules;
 
 pub(crate) use model::{PLAN_LANES, Plan, TrustedRule, geometry_envelope};
-use rules::{GK7, GK15, GL5, SHORT_ARC};
+pub(crate) use rules::GL5;
+use rules::{GK7, GK15, SHORT_ARC};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};
 
 /// Accuracy of the cell integrals.
@@ -117,6 +118,18 @@ pub(crate) trait Integrand<const K: usize> {
     ) {
         self.accumulate_nodes(us, wk, kronrod);
         gauss_subset_sum(self, us, wg, gauss);
+    }
+    /// `acc +=` Gauss–Legendre 5 on the parameters mid ± half of `chord`
+    /// ([`Chord::node`]); an integrand may place the nodes itself, in lanes.
+    #[inline]
+    fn accumulate_gauss_legendre(&self, chord: &Chord, mid: f64, half: f64, acc: &mut [f64; K]) {
+        let mut us = [Vec3::zeros(); GL5.len()];
+        let mut weights = [0.0; GL5.len()];
+        for (k, &(x, w)) in GL5.iter().enumerate() {
+            let (u, jac) = chord.node(mid, half, x);
+            (us[k], weights[k]) = (u, w * jac);
+        }
+        self.accumulate_nodes(&us, &weights, acc);
     }
     /// `acc +=` the triangle rule `rule` on `tri` (radially projected, see the module
     /// docs); an integrand may place the nodes itself, in lanes.
@@ -422,10 +435,10 @@ pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
 }
 
 /// The chord a + s·step of an arc and ‖a × b‖.
-struct Chord {
-    a: Vec3,
-    step: Vec3,
-    rate: f64,
+pub(crate) struct Chord {
+    pub a: Vec3,
+    pub step: Vec3,
+    pub rate: f64,
 }
 
 impl Chord {
@@ -461,14 +474,8 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         return left;
     }
     if plan.arc {
-        let mut us = [Vec3::zeros(); GL5.len()];
-        let mut weights = [0.0; GL5.len()];
-        for (k, &(x, w)) in GL5.iter().enumerate() {
-            let (u, jac) = chord.node(mid, half, x);
-            (us[k], weights[k]) = (u, w * jac);
-        }
         let mut acc = [0.0; K];
-        f.accumulate_nodes(&us, &weights, &mut acc);
+        f.accumulate_gauss_legendre(chord, mid, half, &mut acc);
         return acc;
     }
     // The Kronrod nodes, and the Gauss subset's sum (an integrand may reuse the shared
