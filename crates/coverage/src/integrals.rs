@@ -666,35 +666,43 @@ mod tests {
         }
     }
 
+    /// The arc integrand's own node loops (Gauss–Kronrod 3/7 sharing its Gauss nodes,
+    /// Gauss–Legendre 5 placed in lanes) give the bits of the default ones.
     #[test]
-    fn arcs_evaluate_shared_gauss_nodes_once_for_the_same_bits() {
+    fn arcs_in_lanes_give_the_bits_of_the_default_node_loops() {
         let field = DensityField {
             floor: 0.01,
             hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 0.3, 10.0)],
         };
         let density = field.freeze(8.0, 0.0);
         let site = Spherical { polar: 0.55, azimuth: 0.05 }.unit();
-        // arcs under 0.5 rad: Gauss–Kronrod 3/7, bisected near the hot spot
+        // arcs under 0.5 rad: Gauss–Kronrod 3/7, bisected near the hot spot; without
+        // features and with a tolerance to trust, Gauss–Legendre 5 alone
         let arcs = [((0.5, 0.0), (0.62, 0.2)), ((0.3, -0.4), (0.4, 0.3))];
         for (k, (from, to)) in arcs.into_iter().enumerate() {
             let a = Spherical { polar: from.0, azimuth: from.1 }.unit();
             let b = Spherical { polar: to.0, azimuth: to.1 }.unit();
-            let g = ArcIntegrand {
-                site,
-                neighbour: Spherical { polar: 0.7, azimuth: 0.1 * k as f64 }.unit(),
-                density: &density,
-                ln_scale: 0.0,
-                features: &[],
-                trust_tol: None, // never Gauss–Legendre alone
-                series_terms: Kernel::terms_for(0.1),
-                exact: false,
-            };
-            for tol in [1e-4, 1e-9, 1e-12] {
-                let once = integrate_arc(&a, &b, &g, tol, 10);
-                let twice = integrate_arc(&a, &b, &Separately(&g), tol, 10);
-                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&once), bits(&twice), "arc {k}, tol {tol:e}");
-                assert!(once.iter().all(|x| x.is_finite()) && once[0] != 0.0);
+            for trust_tol in [None, Some(5e-9)] {
+                let g = ArcIntegrand {
+                    site,
+                    neighbour: Spherical { polar: 0.7, azimuth: 0.1 * k as f64 }.unit(),
+                    density: &density,
+                    ln_scale: 0.0,
+                    features: &[],
+                    trust_tol,
+                    series_terms: Kernel::terms_for(0.1),
+                    exact: false,
+                };
+                let ends = [a, b];
+                let gauss_legendre = g.plan(&ends, crate::geometry::angle_between(&a, &b)).arc;
+                assert_eq!(gauss_legendre, trust_tol.is_some());
+                for tol in [1e-4, 1e-9, 1e-12] {
+                    let once = integrate_arc(&a, &b, &g, tol, 10);
+                    let twice = integrate_arc(&a, &b, &Separately(&g), tol, 10);
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&once), bits(&twice), "arc {k}, {trust_tol:?}, tol {tol:e}");
+                    assert!(once.iter().all(|x| x.is_finite()) && once[0] != 0.0);
+                }
             }
         }
     }
