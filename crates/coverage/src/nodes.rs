@@ -20,10 +20,33 @@ use crate::quadrature::{MAX_NODES, RuleLanes};
 pub(crate) const CHUNK: usize = crate::density::LANES;
 
 /// Σ of one chunk in a fixed order (a tree, as a vector unit would add it).
-#[inline(always)]
+#[cfg(test)]
 fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
     let b = [a[0] + a[4], a[1] + a[5], a[2] + a[6], a[3] + a[7]];
     (b[0] + b[2]) + (b[1] + b[3])
+}
+
+/// The first level of [`sum_chunk`]'s tree for every column of a chunk, lane j + lane
+/// j + 4, from the columns' values at each lane (`lane(i)`): computed two lanes at a time,
+/// so that no chunk-sized table of values is built (and zeroed) first.
+#[inline(always)]
+fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; K]; CHUNK / 2] {
+    let mut pairs = [[0.0; K]; CHUNK / 2];
+    for (j, pair) in pairs.iter_mut().enumerate() {
+        let (low, high) = (lane(j), lane(j + CHUNK / 2));
+        for c in 0..K {
+            pair[c] = low[c] + high[c];
+        }
+    }
+    pairs
+}
+
+/// `acc[..used] +=` the chunk sums from [`pair_sums`]: the rest of [`sum_chunk`]'s tree.
+#[inline(always)]
+fn add_pair_sums<const K: usize>(pairs: &[[f64; K]; CHUNK / 2], used: usize, acc: &mut [f64; K]) {
+    for (c, a) in acc.iter_mut().enumerate().take(used) {
+        *a += (pairs[0][c] + pairs[2][c]) + (pairs[1][c] + pairs[3][c]);
+    }
 }
 
 /// One chunk of nodes: u (unit), and the weighted density φ·w and ∂φ/∂t·w; lanes past
@@ -231,41 +254,44 @@ fn area_columns<const JACOBIAN: bool>(
     used: usize,
     acc: &mut [f64; AREA_K],
 ) {
-    let mut cols = [[0.0; CHUNK]; AREA_K];
-    for i in 0..CHUNK {
+    let lane = |i: usize| {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
         let theta = kern.theta[i];
         let h = s * k;
         let (kphi, krate) = (k * phi, k * rate);
-        cols[0][i] = phi;
-        cols[1][i] = h * phi;
-        cols[2][i] = kphi * vx;
-        cols[3][i] = kphi * vy;
-        cols[4][i] = kphi * vz;
-        cols[5][i] = theta * theta * phi;
-        cols[6][i] = krate * vx;
-        cols[7][i] = krate * vy;
-        cols[8][i] = krate * vz;
-        cols[9][i] = h * rate;
+        let mut v = [0.0; AREA_K];
+        v[..10].copy_from_slice(&[
+            phi,
+            h * phi,
+            kphi * vx,
+            kphi * vy,
+            kphi * vz,
+            theta * theta * phi,
+            krate * vx,
+            krate * vy,
+            krate * vz,
+            h * rate,
+        ]);
         if JACOBIAN {
             let dk = kern.dk[i];
             let dkphi = dk * phi;
             let dhphi = (k + s * dk) * phi;
-            cols[10][i] = dkphi * (vx * vx);
-            cols[11][i] = dkphi * (vx * vy);
-            cols[12][i] = dkphi * (vx * vz);
-            cols[13][i] = dkphi * (vy * vy);
-            cols[14][i] = dkphi * (vy * vz);
-            cols[15][i] = dkphi * (vz * vz);
-            cols[16][i] = dhphi * vx;
-            cols[17][i] = dhphi * vy;
-            cols[18][i] = dhphi * vz;
+            v[10..].copy_from_slice(&[
+                dkphi * (vx * vx),
+                dkphi * (vx * vy),
+                dkphi * (vx * vz),
+                dkphi * (vy * vy),
+                dkphi * (vy * vz),
+                dkphi * (vz * vz),
+                dhphi * vx,
+                dhphi * vy,
+                dhphi * vz,
+            ]);
         }
-    }
-    for (a, col) in acc.iter_mut().zip(&cols).take(used) {
-        *a += sum_chunk(col);
-    }
+        v
+    };
+    add_pair_sums(&pair_sums(lane), used, acc);
 }
 
 /// Columns of the arc integrand shared with a neighbour j.
@@ -306,39 +332,38 @@ pub(crate) fn accumulate_arc_twice(
 #[inline(always)]
 fn arc_columns(chunk: &Chunk, kern: &Kernels, neighbour: &Vec3, acc: &mut [f64; ARC_K]) {
     let n = neighbour;
-    let mut cols = [[0.0; CHUNK]; ARC_K];
-    for i in 0..CHUNK {
+    let lane = |i: usize| {
         let (ux, uy, uz) = (chunk.x[i], chunk.y[i], chunk.z[i]);
         let along = ux * n.x + uy * n.y + uz * n.z;
         let (px, py, pz) = (ux - n.x * along, uy - n.y * along, uz - n.z * along);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
         let kphi = kern.k[i] * chunk.phi[i];
         let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
-        cols[0][i] = kphi * (vx * vx);
-        cols[1][i] = kphi * (vx * vy);
-        cols[2][i] = kphi * (vx * vz);
-        cols[3][i] = kphi * (vy * vy);
-        cols[4][i] = kphi * (vy * vz);
-        cols[5][i] = kphi * (vz * vz);
-        cols[6][i] = hphi * vx;
-        cols[7][i] = hphi * vy;
-        cols[8][i] = hphi * vz;
-        cols[9][i] = kphi * vx * px;
-        cols[10][i] = kphi * vx * py;
-        cols[11][i] = kphi * vx * pz;
-        cols[12][i] = kphi * vy * px;
-        cols[13][i] = kphi * vy * py;
-        cols[14][i] = kphi * vy * pz;
-        cols[15][i] = kphi * vz * px;
-        cols[16][i] = kphi * vz * py;
-        cols[17][i] = kphi * vz * pz;
-        cols[18][i] = hphi * px;
-        cols[19][i] = hphi * py;
-        cols[20][i] = hphi * pz;
-    }
-    for (a, col) in acc.iter_mut().zip(&cols) {
-        *a += sum_chunk(col);
-    }
+        [
+            kphi * (vx * vx),
+            kphi * (vx * vy),
+            kphi * (vx * vz),
+            kphi * (vy * vy),
+            kphi * (vy * vz),
+            kphi * (vz * vz),
+            hphi * vx,
+            hphi * vy,
+            hphi * vz,
+            kphi * vx * px,
+            kphi * vx * py,
+            kphi * vx * pz,
+            kphi * vy * px,
+            kphi * vy * py,
+            kphi * vy * pz,
+            kphi * vz * px,
+            kphi * vz * py,
+            kphi * vz * pz,
+            hphi * px,
+            hphi * py,
+            hphi * pz,
+        ]
+    };
+    add_pair_sums(&pair_sums(lane), ARC_K, acc);
 }
 
 #[cfg(test)]
@@ -384,6 +409,27 @@ mod tests {
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             let sampled: Vec<f64> = phi.iter().chain(&rate).copied().collect();
             (bits(&sampled), bits(&area.iter().chain(&arc).copied().collect::<Vec<_>>()))
+        }
+    }
+
+    /// Lane pairs, then their tree, add each column in [`sum_chunk`]'s order.
+    #[test]
+    fn pair_sums_are_the_chunk_sums() {
+        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
+        for _ in 0..200 {
+            // magnitudes 1e-8..1e8 and both signs, so that another order would round
+            // differently
+            let cols: [[f64; CHUNK]; 5] = std::array::from_fn(|_| {
+                std::array::from_fn(|_| (rnd() - 0.5) * 10f64.powf(16.0 * rnd() - 8.0))
+            });
+            let lane = |i: usize| std::array::from_fn::<f64, 5, _>(|c| cols[c][i]);
+            let start = std::array::from_fn::<f64, 5, _>(|c| cols[c][0] * 0.3);
+            let (mut paired, mut summed) = (start, start);
+            add_pair_sums(&pair_sums(lane), 4, &mut paired);
+            for (a, col) in summed.iter_mut().zip(&cols).take(4) {
+                *a += sum_chunk(col);
+            }
+            assert_eq!(paired.map(f64::to_bits), summed.map(f64::to_bits));
         }
     }
 
