@@ -30,12 +30,12 @@ fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
 /// j + 4, from the columns' values at each lane (`lane(i)`): computed two lanes at a time,
 /// so that no chunk-sized table of values is built (and zeroed) first.
 #[inline(always)]
-fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; K]; CHUNK / 2] {
-    let mut pairs = [[0.0; K]; CHUNK / 2];
-    for (j, pair) in pairs.iter_mut().enumerate() {
+fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; CHUNK / 2]; K] {
+    let mut pairs = [[0.0; CHUNK / 2]; K];
+    for j in 0..CHUNK / 2 {
         let (low, high) = (lane(j), lane(j + CHUNK / 2));
         for c in 0..K {
-            pair[c] = low[c] + high[c];
+            pairs[c][j] = low[c] + high[c];
         }
     }
     pairs
@@ -43,9 +43,9 @@ fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; K]; CH
 
 /// `acc[..used] +=` the chunk sums from [`pair_sums`]: the rest of [`sum_chunk`]'s tree.
 #[inline(always)]
-fn add_pair_sums<const K: usize>(pairs: &[[f64; K]; CHUNK / 2], used: usize, acc: &mut [f64; K]) {
-    for (c, a) in acc.iter_mut().enumerate().take(used) {
-        *a += (pairs[0][c] + pairs[2][c]) + (pairs[1][c] + pairs[3][c]);
+fn add_pair_sums<const K: usize>(pairs: &[[f64; CHUNK / 2]; K], used: usize, acc: &mut [f64; K]) {
+    for (a, p) in acc.iter_mut().zip(pairs).take(used) {
+        *a += (p[0] + p[2]) + (p[1] + p[3]);
     }
 }
 
