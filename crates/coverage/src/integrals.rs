@@ -292,16 +292,17 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     fn accumulate_kronrod_gauss(
         &self,
         us: &[Vec3],
-        wk: &[f64],
-        wg: &[f64],
+        (wk, wg): (&[f64], &[f64]),
+        is_gauss: &[bool],
         kronrod: &mut [f64; ARC_K],
         gauss: &mut [f64; ARC_K],
     ) {
-        if us.len() == 7 && wg.iter().map(|w| *w != 0.0).eq(GK7_GAUSS_LANES) {
-            crate::simd::vectorized(ArcPair { integrand: self, us, wk, wg, kronrod, gauss });
+        if is_gauss == GK7_GAUSS_LANES {
+            let pair = ArcPair { integrand: self, us, wk, wg, is_gauss, kronrod, gauss };
+            crate::simd::vectorized(pair);
         } else {
             self.accumulate_nodes(us, wk, kronrod);
-            crate::quadrature::gauss_subset_sum(self, us, wg, gauss);
+            crate::quadrature::gauss_subset_sum(self, us, wg, is_gauss, gauss);
         }
     }
 
@@ -376,6 +377,7 @@ struct ArcPair<'a, 'b, F> {
     us: &'a [Vec3],
     wk: &'a [f64],
     wg: &'a [f64],
+    is_gauss: &'a [bool],
     kronrod: &'a mut [f64; ARC_K],
     gauss: &'a mut [f64; ARC_K],
 }
@@ -389,8 +391,8 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
         let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
         let kronrod = nodes::Chunk::weighted(&lanes, &lane_weights(self.wk), &phi, &unused);
         let mut keep = [false; nodes::CHUNK];
-        for (k, w) in keep.iter_mut().zip(self.wg) {
-            *k = *w != 0.0;
+        for (k, g) in keep.iter_mut().zip(self.is_gauss) {
+            *k = *g;
         }
         let gauss =
             nodes::Chunk::weighted_where(&lanes, &lane_weights(self.wg), &phi, &unused, &keep);
@@ -676,9 +678,10 @@ mod tests {
         };
         let density = field.freeze(8.0, 0.0);
         let site = Spherical { polar: 0.55, azimuth: 0.05 }.unit();
-        // arcs under 0.5 rad: Gauss–Kronrod 3/7, bisected near the hot spot; without
-        // features and with a tolerance to trust, Gauss–Legendre 5 alone
-        let arcs = [((0.5, 0.0), (0.62, 0.2)), ((0.3, -0.4), (0.4, 0.3))];
+        // arcs under 0.5 rad: Gauss–Kronrod 3/7, bisected near the hot spot; a longer
+        // one: 7/15; without features and with a tolerance to trust, Gauss–Legendre 5
+        let arcs =
+            [((0.5, 0.0), (0.62, 0.2)), ((0.3, -0.4), (0.4, 0.3)), ((0.2, -1.0), (0.9, 0.6))];
         for (k, (from, to)) in arcs.into_iter().enumerate() {
             let a = Spherical { polar: from.0, azimuth: from.1 }.unit();
             let b = Spherical { polar: to.0, azimuth: to.1 }.unit();
@@ -695,7 +698,7 @@ mod tests {
                 };
                 let ends = [a, b];
                 let gauss_legendre = g.plan(&ends, crate::geometry::angle_between(&a, &b)).arc;
-                assert_eq!(gauss_legendre, trust_tol.is_some());
+                assert_eq!(gauss_legendre, trust_tol.is_some() && k < 2);
                 for tol in [1e-4, 1e-9, 1e-12] {
                     let once = integrate_arc(&a, &b, &g, tol, 10);
                     let twice = integrate_arc(&a, &b, &Separately(&g), tol, 10);
@@ -703,6 +706,9 @@ mod tests {
                     assert_eq!(bits(&once), bits(&twice), "arc {k}, {trust_tol:?}, tol {tol:e}");
                     assert!(once.iter().all(|x| x.is_finite()) && once[0] != 0.0);
                 }
+                // a NaN end gives NaN sums (rejected by the caller), not a panic
+                let nan = Vec3::new(f64::NAN, 0.0, 1.0);
+                assert!(integrate_arc(&nan, &b, &g, 1e-9, 3).iter().all(|x| x.is_nan()));
             }
         }
     }

@@ -26,9 +26,10 @@ fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
     (b[0] + b[2]) + (b[1] + b[3])
 }
 
-/// The first level of [`sum_chunk`]'s tree for every column of a chunk, lane j + lane
-/// j + 4, from the columns' values at each lane (`lane(i)`): computed two lanes at a time,
-/// so that no chunk-sized table of values is built (and zeroed) first.
+/// The first level of `sum_chunk`'s tree (the tests' reference) for every column of a
+/// chunk, lane j + lane j + 4, from the columns' values at each lane (`lane(i)`):
+/// computed two lanes at a time, so that no chunk-sized table of values is built (and
+/// zeroed) first.
 #[inline(always)]
 fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; CHUNK / 2]; K] {
     let mut pairs = [[0.0; CHUNK / 2]; K];
@@ -41,7 +42,7 @@ fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; CHUNK 
     pairs
 }
 
-/// `acc[..used] +=` the chunk sums from [`pair_sums`]: the rest of [`sum_chunk`]'s tree.
+/// `acc[..used] +=` the chunk sums from [`pair_sums`]: the rest of `sum_chunk`'s tree.
 #[inline(always)]
 fn add_pair_sums<const K: usize>(pairs: &[[f64; CHUNK / 2]; K], used: usize, acc: &mut [f64; K]) {
     for (a, p) in acc.iter_mut().zip(pairs).take(used) {

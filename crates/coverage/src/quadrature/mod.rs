@@ -103,21 +103,21 @@ pub(crate) trait Integrand<const K: usize> {
             axpy(acc, *w, &self.eval(u));
         }
     }
-    /// `kronrod +=` the nodes `us` under the weights `wk`, and `gauss +=` the same under
-    /// `wg`, which is exactly 0 on the nodes that are not the Gauss rule's: the same
-    /// sums as [`Integrand::accumulate_nodes`] on the Gauss nodes alone, in their order.
-    /// An integrand may evaluate the shared nodes once.
+    /// `kronrod +=` the nodes `us` under the weights `wk`, and `gauss +=` the nodes where
+    /// `is_gauss` is set under the weights `wg`: the same sums as
+    /// [`Integrand::accumulate_nodes`] on the Gauss nodes alone, in their order. An
+    /// integrand may evaluate the shared nodes once.
     #[inline]
     fn accumulate_kronrod_gauss(
         &self,
         us: &[Vec3],
-        wk: &[f64],
-        wg: &[f64],
+        (wk, wg): (&[f64], &[f64]),
+        is_gauss: &[bool],
         kronrod: &mut [f64; K],
         gauss: &mut [f64; K],
     ) {
         self.accumulate_nodes(us, wk, kronrod);
-        gauss_subset_sum(self, us, wg, gauss);
+        gauss_subset_sum(self, us, wg, is_gauss, gauss);
     }
     /// `acc +=` Gauss–Legendre 5 on the parameters mid ± half of `chord`
     /// ([`Chord::node`]); an integrand may place the nodes itself, in lanes.
@@ -164,21 +164,28 @@ pub(crate) trait Integrand<const K: usize> {
     }
 }
 
-/// `acc +=` the nodes of `us` whose weight in `wg` is not 0, under those weights (the
-/// Gauss half of [`Integrand::accumulate_kronrod_gauss`], evaluated on its own).
+/// `acc +=` the nodes of `us` where `is_gauss` is set, under their weights in `wg` (the
+/// Gauss half of [`Integrand::accumulate_kronrod_gauss`], evaluated on its own). The
+/// rules here have at most [`MOST_GAUSS_NODES`] Gauss nodes; any beyond are not summed.
 pub(crate) fn gauss_subset_sum<const K: usize, F: Integrand<K> + ?Sized>(
     f: &F,
     us: &[Vec3],
     wg: &[f64],
+    is_gauss: &[bool],
     acc: &mut [f64; K],
 ) {
-    let (mut gauss_us, mut weights, mut count) = ([Vec3::zeros(); 8], [0.0; 8], 0);
-    for (u, w) in us.iter().zip(wg).filter(|(_, w)| **w != 0.0) {
+    let mut gauss_us = [Vec3::zeros(); MOST_GAUSS_NODES];
+    let (mut weights, mut count) = ([0.0; MOST_GAUSS_NODES], 0);
+    let nodes = us.iter().zip(wg).zip(is_gauss).filter(|(_, g)| **g);
+    for ((u, w), _) in nodes.take(MOST_GAUSS_NODES) {
         (gauss_us[count], weights[count]) = (*u, *w);
         count += 1;
     }
     f.accumulate_nodes(&gauss_us[..count], &weights[..count], acc);
 }
+
+/// The Gauss nodes of Gauss–Kronrod 7/15, the larger rule.
+const MOST_GAUSS_NODES: usize = 7;
 
 /// det(a, b, c)/2 of a triangle of unit vectors, as a·((b−a)×(c−a))/2: the differences
 /// keep full relative accuracy on tiny triangles, where b×c of nearly parallel unit
@@ -482,12 +489,13 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
     // nodes' values, see `accumulate_kronrod_gauss`).
     let rule: &[(f64, f64, f64)] = if angle < SHORT_ARC { &GK7 } else { &GK15 };
     let (mut us, mut wk, mut wg) = ([Vec3::zeros(); 15], [0.0; 15], [0.0; 15]);
-    let mut count = 0;
+    let (mut is_gauss, mut count) = ([false; 15], 0);
     for &(x, w_kronrod, w_gauss) in rule {
         let nodes: &[f64] = if x == 0.0 { &[0.0] } else { &[x, -x] };
         for &s in nodes {
             let (u, jac) = chord.node(mid, half, s);
             (us[count], wk[count], wg[count]) = (u, w_kronrod * jac, w_gauss * jac);
+            is_gauss[count] = w_gauss != 0.0;
             count += 1;
         }
     }
@@ -496,7 +504,8 @@ fn arc_segment<const K: usize, F: Integrand<K>>(
         f.accumulate_nodes(&us[..count], &wk[..count], &mut kronrod);
         return kronrod;
     }
-    f.accumulate_kronrod_gauss(&us[..count], &wk[..count], &wg[..count], &mut kronrod, &mut gauss);
+    let weights = (&wk[..count], &wg[..count]);
+    f.accumulate_kronrod_gauss(&us[..count], weights, &is_gauss[..count], &mut kronrod, &mut gauss);
     let mut diff = kronrod;
     axpy(&mut diff, -1.0, &gauss);
     if estimated_error(f.error_norm(&diff), f.magnitude(&kronrod)) <= tol {

@@ -164,6 +164,7 @@ impl Smoothness {
         tris: &[[Vec3; 3]],
         sizes: &[f64],
     ) -> [Smoothness; PLAN_LANES] {
+        debug_assert!(tris.len() <= PLAN_LANES && sizes.len() == tris.len());
         let mut mids = [Vec3::zeros(); PLAN_LANES];
         let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 3], unresolved: false }; PLAN_LANES];
         for ((tri, size), (mid, s)) in tris.iter().zip(sizes).zip(mids.iter_mut().zip(&mut out)) {
@@ -263,11 +264,6 @@ mod tests {
         acc
     }
 
-    /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
-    /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
-    /// of their peak (the share-weighted form), from their peak to 60 widths away,
-    /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
-    /// by [`Plan::must_split`] before any rule is trusted).
     /// Triangles planned together get the plans, and the very models, of triangles
     /// planned alone: near and far from hot spots, over a floor and without one, up to
     /// the antipode.
@@ -311,6 +307,11 @@ mod tests {
         assert!(checked > 1000 && kinds.len() >= 4, "{checked} triangles, plans {kinds:?}");
     }
 
+    /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
+    /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
+    /// of their peak (the share-weighted form), from their peak to 60 widths away,
+    /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
+    /// by [`Plan::must_split`] before any rule is trusted).
     #[test]
     fn trusted_rules_stay_within_their_error_model() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
