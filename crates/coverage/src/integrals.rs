@@ -42,7 +42,7 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
-    geometry_envelope, half_det, integrate_arc, integrate_regions,
+    geometry_envelope, half_det, integrate_arc, integrate_regions, kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -297,12 +297,10 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         kronrod: &mut [f64; ARC_K],
         gauss: &mut [f64; ARC_K],
     ) {
-        if is_gauss == GK7_GAUSS_LANES {
-            let pair = ArcPair { integrand: self, us, wk, wg, is_gauss, kronrod, gauss };
-            crate::simd::vectorized(pair);
+        if us.len() == 7 && is_gauss == &GK7_GAUSS_LANES[..7] {
+            crate::simd::vectorized(ArcPair { integrand: self, us, wk, wg, kronrod, gauss });
         } else {
-            self.accumulate_nodes(us, wk, kronrod);
-            crate::quadrature::gauss_subset_sum(self, us, wg, is_gauss, gauss);
+            kronrod_gauss_separately(self, us, (wk, wg), is_gauss, kronrod, gauss);
         }
     }
 
@@ -368,8 +366,9 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcRule<'_, '_, F> {
     }
 }
 
-/// Which lanes of Gauss–Kronrod 3/7's chunk are Gauss nodes (±0.77, 0).
-const GK7_GAUSS_LANES: [bool; 7] = [false, false, true, true, false, false, true];
+/// Which lanes of Gauss–Kronrod 3/7's chunk are Gauss nodes (±0.77, 0; the eighth lane
+/// is padding).
+const GK7_GAUSS_LANES: [bool; nodes::CHUNK] = [false, false, true, true, false, false, true, false];
 
 /// [`ArcIntegrand`]'s Kronrod and Gauss sums of one chunk, for [`crate::simd::vectorized`].
 struct ArcPair<'a, 'b, F> {
@@ -377,7 +376,6 @@ struct ArcPair<'a, 'b, F> {
     us: &'a [Vec3],
     wk: &'a [f64],
     wg: &'a [f64],
-    is_gauss: &'a [bool],
     kronrod: &'a mut [f64; ARC_K],
     gauss: &'a mut [f64; ARC_K],
 }
@@ -390,12 +388,13 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
         let lanes = Lanes::load(self.us);
         let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
         let kronrod = nodes::Chunk::weighted(&lanes, &lane_weights(self.wk), &phi, &unused);
-        let mut keep = [false; nodes::CHUNK];
-        for (k, g) in keep.iter_mut().zip(self.is_gauss) {
-            *k = *g;
-        }
-        let gauss =
-            nodes::Chunk::weighted_where(&lanes, &lane_weights(self.wg), &phi, &unused, &keep);
+        let gauss = nodes::Chunk::weighted_where(
+            &lanes,
+            &lane_weights(self.wg),
+            &phi,
+            &unused,
+            &GK7_GAUSS_LANES,
+        );
         nodes::accumulate_arc_twice(
             (&kronrod, self.kronrod),
             (&gauss, self.gauss),
@@ -491,9 +490,14 @@ pub fn integrate_frozen<F: FrozenDensity>(
     what: Derivatives,
     cfg: &QuadratureConfig,
 ) -> CellIntegrals {
-    // taken, not borrowed: nothing is held across the work below
+    with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, Vec::new()))
+}
+
+/// `work` with this thread's [`CellScratch`], taken (not borrowed: nothing is held
+/// across the work) and put back.
+fn with_scratch<R>(work: impl FnOnce(&mut CellScratch) -> R) -> R {
     let mut scratch = SCRATCH.with(|s| s.take());
-    let out = integrate_with(dome, cell, density, what, cfg, &mut scratch, Vec::new());
+    let out = work(&mut scratch);
     SCRATCH.with(|s| *s.borrow_mut() = scratch);
     out
 }
@@ -509,9 +513,7 @@ pub fn integrate_frozen_into<F: FrozenDensity>(
     out: &mut CellIntegrals,
 ) {
     let blocks = std::mem::take(&mut out.dc_dp_neighbours);
-    let mut scratch = SCRATCH.with(|s| s.take());
-    *out = integrate_with(dome, cell, density, what, cfg, &mut scratch, blocks);
-    SCRATCH.with(|s| *s.borrow_mut() = scratch);
+    *out = with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, blocks));
 }
 
 fn integrate_with<F: FrozenDensity>(

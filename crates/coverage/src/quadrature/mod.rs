@@ -116,8 +116,7 @@ pub(crate) trait Integrand<const K: usize> {
         kronrod: &mut [f64; K],
         gauss: &mut [f64; K],
     ) {
-        self.accumulate_nodes(us, wk, kronrod);
-        gauss_subset_sum(self, us, wg, is_gauss, gauss);
+        kronrod_gauss_separately(self, us, (wk, wg), is_gauss, kronrod, gauss);
     }
     /// `acc +=` Gauss–Legendre 5 on the parameters mid ± half of `chord`
     /// ([`Chord::node`]); an integrand may place the nodes itself, in lanes.
@@ -164,16 +163,18 @@ pub(crate) trait Integrand<const K: usize> {
     }
 }
 
-/// `acc +=` the nodes of `us` where `is_gauss` is set, under their weights in `wg` (the
-/// Gauss half of [`Integrand::accumulate_kronrod_gauss`], evaluated on its own). The
-/// rules here have at most [`MOST_GAUSS_NODES`] Gauss nodes; any beyond are not summed.
-pub(crate) fn gauss_subset_sum<const K: usize, F: Integrand<K> + ?Sized>(
+/// [`Integrand::accumulate_kronrod_gauss`] with the Gauss nodes evaluated again, on their
+/// own (the default). The rules here have at most [`MOST_GAUSS_NODES`] Gauss nodes; any
+/// beyond are not summed.
+pub(crate) fn kronrod_gauss_separately<const K: usize, F: Integrand<K> + ?Sized>(
     f: &F,
     us: &[Vec3],
-    wg: &[f64],
+    (wk, wg): (&[f64], &[f64]),
     is_gauss: &[bool],
+    kronrod: &mut [f64; K],
     acc: &mut [f64; K],
 ) {
+    f.accumulate_nodes(us, wk, kronrod);
     let mut gauss_us = [Vec3::zeros(); MOST_GAUSS_NODES];
     let (mut weights, mut count) = ([0.0; MOST_GAUSS_NODES], 0);
     let nodes = us.iter().zip(wg).zip(is_gauss).filter(|(_, g)| **g);
