@@ -41,8 +41,9 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
-    geometry_envelope, half_det, integrate_arc, integrate_regions, kronrod_gauss_separately,
+    Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
+    TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc, integrate_regions,
+    kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -224,13 +225,44 @@ impl<F: FrozenDensity> crate::simd::NodeWork for TriangleRule<'_, F> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        let f = self.integrand;
-        let half_det = half_det(self.tri);
-        for c in 0..self.rule.len.div_ceil(nodes::CHUNK) {
-            let chunk = nodes::Chunk::placed(self.rule, c, self.tri, half_det, |lanes| {
-                f.density.sample_lanes(lanes, f.ln_scale, f.parts.rate)
-            });
-            nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
+        self.integrand.triangle_in_lanes(self.rule, self.tri, self.acc);
+    }
+}
+
+/// The same rule on every triangle of a fan, for [`crate::simd::vectorized`]: the sum of
+/// each triangle's [`TriangleRule`], in order.
+struct TrustedFan<'a, F> {
+    integrand: &'a AreaIntegrand<'a, F>,
+    rule: &'a RuleLanes,
+    tris: &'a [[Vec3; 3]],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for TrustedFan<'_, F> {
+    type Output = [f64; AREA_K];
+    #[inline(always)]
+    fn run(self) -> [f64; AREA_K] {
+        let mut total = [0.0; AREA_K];
+        for tri in self.tris {
+            let mut one = [0.0; AREA_K];
+            self.integrand.triangle_in_lanes(self.rule, tri, &mut one);
+            for (t, v) in total.iter_mut().zip(one) {
+                *t += v;
+            }
+        }
+        total
+    }
+}
+
+impl<F: FrozenDensity> AreaIntegrand<'_, F> {
+    /// `acc +=` `rule` on `tri`, its nodes placed in lanes.
+    #[inline(always)]
+    fn triangle_in_lanes(&self, rule: &RuleLanes, tri: &[Vec3; 3], acc: &mut [f64; AREA_K]) {
+        let half_det = half_det(tri);
+        for c in 0..rule.len.div_ceil(nodes::CHUNK) {
+            let (lanes, weights) = nodes::Chunk::place(rule, c, tri, half_det);
+            let (phi, rate) = self.density.sample_lanes(&lanes, self.ln_scale, self.parts.rate);
+            let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &rate);
+            nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
         }
     }
 }
@@ -551,24 +583,35 @@ fn integrate_with<F: FrozenDensity>(
         floor: crate::fastmath::exp(density.ln_floor() - ln_scale),
     };
 
-    // First pass: every fan triangle once, for the tolerance's scale and T/m.
     fan_triangles(cell, triangles);
-    regions.clear();
-    Region::push_all(regions, triangles, 0, cfg.max_depth, &f);
-    let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
-    let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
-    if mass_est > DEGENERATE_MASS_RATIO * plain_est {
-        f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
-    }
-    let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
-    let (acc, triangles) = integrate_regions(
-        regions,
-        refinement,
-        &f,
-        budget,
-        cfg.max_depth,
-        cfg.max_triangles as usize,
-    );
+    let fan_rule = f
+        .trust_tol
+        .and_then(|tol| Plan::a_priori_fan(features, &site, size, extent_range(triangles), tol));
+    let (acc, triangles) = if let Some(rule) = fan_rule {
+        // every triangle's own plan is this rule: what the regions would give, unplanned
+        let rules = Rules::get();
+        let rule = if rule == TrustedRule::Low { &rules.low } else { &rules.high };
+        let fan = TrustedFan { integrand: &f, rule, tris: triangles };
+        (crate::simd::vectorized(fan), triangles.len())
+    } else {
+        // First pass: every fan triangle once, for the tolerance's scale and T/m.
+        regions.clear();
+        Region::push_all(regions, triangles, 0, cfg.max_depth, &f);
+        let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
+        let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
+        if mass_est > DEGENERATE_MASS_RATIO * plain_est {
+            f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
+        }
+        let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
+        integrate_regions(
+            regions,
+            refinement,
+            &f,
+            budget,
+            cfg.max_depth,
+            cfg.max_triangles as usize,
+        )
+    };
 
     let plain = acc[PLAIN];
     let m_hat = acc[MASS];
@@ -650,6 +693,7 @@ mod tests {
     use super::*;
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::Spherical;
+    use std::f64::consts::TAU;
 
     /// The arc integrand with the default `accumulate_kronrod_gauss`: the Gauss nodes
     /// evaluated again, on their own.
@@ -668,6 +712,71 @@ mod tests {
         fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
             self.0.plan(ends, size)
         }
+    }
+
+    /// Where the fan's bounds name a rule, it is every triangle's own plan: swarms of 300
+    /// and 3,000 over hot spots from sharp to wide, with and without a floor, at two
+    /// tolerances. The bounds must also decide (both rules) in one cell of five, or the
+    /// path is dead (here they decide in none to half of the cells, by density).
+    #[test]
+    fn a_fan_rule_is_every_triangles_own_plan() {
+        let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
+        let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
+        let (mut cells_seen, mut decided, mut lows, mut highs) = (0, 0, 0, 0);
+        for (n, sigma, floor) in
+            [(300, 30.0, 0.2), (3000, 30.0, 0.2), (3000, 8.0, 0.0), (300, 3.0, 0.05)]
+        {
+            let field = DensityField {
+                floor,
+                hotspots: vec![
+                    Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.5 }, sigma, 3.0),
+                    Hotspot::fixed(Spherical { polar: 1.2, azimuth: -2.0 }, 0.8 * sigma, 2.0),
+                ],
+            };
+            let density = field.freeze(dome.radius, 0.0);
+            let positions: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    let at = Spherical { polar: 1.5 * rnd().sqrt(), azimuth: TAU * rnd() };
+                    dome.point_at(at)
+                })
+                .collect();
+            let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
+                .cells(&dome, &positions)
+                .unwrap();
+            let (mut features, mut tris) = (Vec::new(), Vec::new());
+            for cell in cells.iter().step_by(n / 300) {
+                density.scale_and_features(cell, &mut features);
+                fan_triangles(cell, &mut tris);
+                let reach = cell.security_angle().max(1e-12);
+                for tol in [5e-9, 5e-7] {
+                    cells_seen += 1;
+                    let fan =
+                        Plan::a_priori_fan(&features, cell.site(), reach, extent_range(&tris), tol);
+                    let Some(rule) = fan else { continue };
+                    decided += 1;
+                    if rule == TrustedRule::Low {
+                        lows += 1
+                    } else {
+                        highs += 1
+                    }
+                    for tri in &tris {
+                        let own = Plan::a_priori(
+                            &features,
+                            tri,
+                            extent_range(&[*tri]).1,
+                            Some(tol),
+                            false,
+                        );
+                        let expected = Plan { must_split: false, rule: Some(rule), arc: false };
+                        assert_eq!(own, expected, "N = {n}, σ = {sigma}, tol {tol}");
+                    }
+                }
+            }
+        }
+        assert!(
+            lows > 0 && highs > 0 && 5 * decided > cells_seen,
+            "{lows} + {highs} of {cells_seen}"
+        );
     }
 
     /// The arc integrand's own node loops (Gauss–Kronrod 3/7 sharing its Gauss nodes,

@@ -114,17 +114,17 @@ impl Chunk {
     }
 
     /// Chunk `c` of `rule` placed on `tri` (half_det = [`crate::quadrature::half_det`] of
-    /// it), with the density `phi_of` gives for the placed lanes: the same arithmetic,
-    /// in the same order, as [`crate::quadrature::RuleLanes::place`] and
-    /// [`Chunk::weighted`].
+    /// it): the nodes and their weights, by the same arithmetic, in the same order, as
+    /// [`crate::quadrature::RuleLanes::place`]. [`Chunk::weighted`] then takes the
+    /// density there. (Not a closure for the density: the caller samples it inline, so
+    /// that it is compiled with the caller's vector features.)
     #[inline(always)]
-    pub fn placed<D: FnOnce(&Lanes) -> ([f64; CHUNK], [f64; CHUNK])>(
+    pub fn place(
         rule: &RuleLanes,
         c: usize,
         tri: &[Vec3; 3],
         half_det: f64,
-        phi_of: D,
-    ) -> Self {
+    ) -> (Lanes, [f64; CHUNK]) {
         let from = c * CHUNK;
         let len = rule.len.saturating_sub(from).min(CHUNK);
         let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len };
@@ -140,8 +140,7 @@ impl Chunk {
             (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
             weights[i] = rule.w[k] * half_det * inv * inv * inv;
         }
-        let (phi, rate) = phi_of(&lanes);
-        Chunk::weighted(&lanes, &weights, &phi, &rate)
+        (lanes, weights)
     }
 
     /// s = u·site, v = u − s·site and the kernels θ, k, and when `DK` dk/ds (see
@@ -478,7 +477,7 @@ mod tests {
         }
     }
 
-    /// Nodes placed in lanes ([`Chunk::placed`]) are those of the scalar reference
+    /// Nodes placed in lanes ([`Chunk::place`]) are those of the scalar reference
     /// ([`RuleLanes::place`], then [`Chunk::weighted`]) bit for bit, in the baseline
     /// and in the AVX2 build.
     struct Placed<'a> {
@@ -494,9 +493,9 @@ mod tests {
             let half_det = crate::quadrature::half_det(&self.tri);
             let mut bits = Vec::new();
             for c in 0..self.rule.len.div_ceil(CHUNK) {
-                let chunk = Chunk::placed(self.rule, c, &self.tri, half_det, |lanes| {
-                    self.density.sample_lanes(lanes, 0.3, true)
-                });
+                let (lanes, weights) = Chunk::place(self.rule, c, &self.tri, half_det);
+                let (phi, rate) = self.density.sample_lanes(&lanes, 0.3, true);
+                let chunk = Chunk::weighted(&lanes, &weights, &phi, &rate);
                 for v in [chunk.x, chunk.y, chunk.z, chunk.phi, chunk.rate] {
                     bits.extend(v.iter().map(|x| x.to_bits()));
                 }

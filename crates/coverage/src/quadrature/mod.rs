@@ -198,13 +198,34 @@ pub(crate) fn half_det(tri: &[Vec3; 3]) -> f64 {
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
 fn extent(points: &[Vec3]) -> f64 {
+    angle_of_chord(longest_chord(points))
+}
+
+/// Largest distance between any two of `points`.
+fn longest_chord(points: &[Vec3]) -> f64 {
     let mut chord: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
         for b in &points[i + 1..] {
             chord = chord.max((a - b).norm());
         }
     }
+    chord
+}
+
+/// The angle of a chord of the unit sphere.
+fn angle_of_chord(chord: f64) -> f64 {
     2.0 * (0.5 * chord).min(1.0).asin()
+}
+
+/// The least and the largest [`extent`] of `tris` (two arcsines, not one per triangle).
+pub(crate) fn extent_range(tris: &[[Vec3; 3]]) -> (f64, f64) {
+    let (mut least, mut largest) = (f64::INFINITY, 0.0f64);
+    for tri in tris {
+        let chord = longest_chord(tri);
+        least = least.min(chord);
+        largest = largest.max(chord);
+    }
+    (angle_of_chord(least), angle_of_chord(largest))
 }
 
 #[inline]

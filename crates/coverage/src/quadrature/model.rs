@@ -65,6 +65,47 @@ impl Plan {
     }
 }
 
+impl Plan {
+    /// The rule that [`Plan::a_priori`] would trust on every one of a cell's triangles,
+    /// when bounds of their models decide it without planning each one: every triangle
+    /// (its midpoint included) lies within `reach` of `site`, and their extents are
+    /// within `sizes` = (least, largest).
+    ///
+    /// The model grows with a region's extent and with its midpoint's distance to a
+    /// feature where the slope is taken, and shrinks with that distance where the
+    /// feature's share is. Its upper bound over the triangles takes the largest extent,
+    /// the farthest distance for the slope and the nearest for the share and the
+    /// resolution test; its lower bound the other ends. `Some(Low)`: the upper bound
+    /// trusts Radon, so each triangle's own model does. `Some(High)`: the upper bound
+    /// trusts Dunavant and the lower bound does not trust Radon. `None` (a feature
+    /// may be unresolved, or the bounds do not decide): plan each triangle.
+    pub(crate) fn a_priori_fan(
+        features: &[DensityFeature],
+        site: &Vec3,
+        reach: f64,
+        (least, largest): (f64, f64),
+        tol: f64,
+    ) -> Option<TrustedRule> {
+        let mut upper = Smoothness::of_extent(largest);
+        let mut lower = Smoothness::of_extent(least);
+        for f in features {
+            let d = crate::geometry::angle_between(site, &f.center);
+            let (nearest, farthest) = ((d - reach).max(0.0), d + reach);
+            upper.add_at(f, (farthest, nearest), largest);
+            lower.add_at(f, (nearest, farthest), least);
+        }
+        if upper.unresolved {
+            return None;
+        }
+        match TrustedRule::for_region(&upper, tol)? {
+            TrustedRule::Low => Some(TrustedRule::Low),
+            TrustedRule::High => {
+                (TrustedRule::Low.model(&lower) > tol).then_some(TrustedRule::High)
+            }
+        }
+    }
+}
+
 /// Most triangles planned together ([`Plan::a_priori_triangles`]).
 pub(crate) const PLAN_LANES: usize = 8;
 
@@ -182,25 +223,40 @@ impl Smoothness {
     #[inline(always)]
     fn geometry(points: &[Vec3], size: f64) -> (Vec3, Self) {
         let mid = points.iter().sum::<Vec3>().normalize();
+        (mid, Smoothness::of_extent(size))
+    }
+
+    /// The model of the geometry alone over a region of extent `size`.
+    #[inline(always)]
+    fn of_extent(size: f64) -> Self {
         let geometry = size * GEOMETRY_RATE;
         let shared = MODEL_EXPONENTS.map(|n| geometry.powi(n));
-        (mid, Smoothness { ratio: geometry, shared, unresolved: false })
+        Smoothness { ratio: geometry, shared, unresolved: false }
     }
 
     /// Feature `f` added to the model of the region around `mid` of extent `size`.
     #[inline(always)]
     fn add(&mut self, f: &DensityFeature, mid: &Vec3, size: f64) {
         let d = crate::geometry::angle_between(mid, &f.center);
-        self.unresolved |= size > 1.5 * f.width && d < size + 6.0 * f.width;
+        self.add_at(f, (d, d), size);
+    }
+
+    /// [`Smoothness::add`] with the midpoint's distance to the feature's centre taken as
+    /// `far_d` where the slope is measured and `near_d` where the share and the
+    /// resolution are: the same value for one region, the ends of a range for a bound
+    /// over many (see [`Plan::a_priori_fan`]).
+    #[inline(always)]
+    fn add_at(&mut self, f: &DensityFeature, (far_d, near_d): (f64, f64), size: f64) {
+        self.unresolved |= size > 1.5 * f.width && near_d < size + 6.0 * f.width;
         let inv_w = 1.0 / f.width;
-        let far = d + 0.5 * size;
+        let far = far_d + 0.5 * size;
         // D is not smooth at the antipode: no a-priori model there
         let rate =
             if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
         let rho = size * (GEOMETRY_RATE + rate);
         self.ratio = self.ratio.max(rho);
         // every point of the region is within `size` of its midpoint
-        let near = (d - size).max(0.0) * inv_w;
+        let near = (near_d - size).max(0.0) * inv_w;
         let share = crate::fastmath::exp((f.ln_peak_over_floor - near * near).min(0.0));
         if share > 0.0 {
             for (s, n) in self.shared.iter_mut().zip(MODEL_EXPONENTS) {
