@@ -229,39 +229,48 @@ impl<F: FrozenDensity> crate::simd::NodeWork for TriangleRule<'_, F> {
     }
 }
 
-/// The same rule on every triangle of a fan, for [`crate::simd::vectorized`]: the sum of
-/// each triangle's [`TriangleRule`], in order.
-struct TrustedFan<'a, F> {
+/// Trusted rules on triangles, for [`crate::simd::vectorized`]: their total, kept per
+/// lane over all the chunks ([`nodes::LaneSums`]).
+struct TrustedTriangles<'a, F, R> {
     integrand: &'a AreaIntegrand<'a, F>,
-    rule: &'a RuleLanes,
     tris: &'a [[Vec3; 3]],
+    /// The rule of triangle k.
+    rule: R,
 }
 
-impl<F: FrozenDensity> crate::simd::NodeWork for TrustedFan<'_, F> {
+impl<'r, F: FrozenDensity, R: Fn(usize) -> &'r RuleLanes> crate::simd::NodeWork
+    for TrustedTriangles<'_, F, R>
+{
     type Output = [f64; AREA_K];
     #[inline(always)]
     fn run(self) -> [f64; AREA_K] {
-        let mut total = [0.0; AREA_K];
-        for tri in self.tris {
-            let mut one = [0.0; AREA_K];
-            self.integrand.triangle_in_lanes(self.rule, tri, &mut one);
-            for (t, v) in total.iter_mut().zip(one) {
-                *t += v;
-            }
+        let mut sums = nodes::LaneSums::default();
+        for (k, tri) in self.tris.iter().enumerate() {
+            self.integrand.triangle_in_lanes((self.rule)(k), tri, &mut sums);
         }
-        total
+        sums.total()
+    }
+}
+
+impl<F: FrozenDensity> nodes::LaneDensity for AreaIntegrand<'_, F> {
+    #[inline(always)]
+    fn sample(&self, lanes: &Lanes) -> ([f64; nodes::CHUNK], [f64; nodes::CHUNK]) {
+        self.density.sample_lanes(lanes, self.ln_scale, self.parts.rate)
     }
 }
 
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// `acc +=` `rule` on `tri`, its nodes placed in lanes.
     #[inline(always)]
-    fn triangle_in_lanes(&self, rule: &RuleLanes, tri: &[Vec3; 3], acc: &mut [f64; AREA_K]) {
+    fn triangle_in_lanes<S: nodes::ColumnSink<AREA_K>>(
+        &self,
+        rule: &RuleLanes,
+        tri: &[Vec3; 3],
+        acc: &mut S,
+    ) {
         let half_det = half_det(tri);
         for c in 0..rule.len.div_ceil(nodes::CHUNK) {
-            let (lanes, weights) = nodes::Chunk::place(rule, c, tri, half_det);
-            let (phi, rate) = self.density.sample_lanes(&lanes, self.ln_scale, self.parts.rate);
-            let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &rate);
+            let chunk = nodes::Chunk::placed(rule, c, tri, half_det, self);
             nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
         }
     }
@@ -494,6 +503,8 @@ fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) {
 struct CellScratch {
     features: Vec<DensityFeature>,
     triangles: Vec<[Vec3; 3]>,
+    /// Each triangle's extent and a-priori plan.
+    plans: Vec<(f64, Plan)>,
     regions: Vec<Region<AREA_K>>,
     refinement: Refinement,
 }
@@ -559,7 +570,7 @@ fn integrate_with<F: FrozenDensity>(
 ) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let CellScratch { features, triangles, regions, refinement } = scratch;
+    let CellScratch { features, triangles, plans, regions, refinement } = scratch;
     let ln_scale = density.scale_and_features(cell, features);
     let features = &features[..];
     let size = cell.security_angle().max(1e-12);
@@ -584,33 +595,41 @@ fn integrate_with<F: FrozenDensity>(
     };
 
     fan_triangles(cell, triangles);
+    let rules = Rules::get();
+    let rule_lanes = |rule| if rule == TrustedRule::Low { &rules.low } else { &rules.high };
     let fan_rule = f
         .trust_tol
         .and_then(|tol| Plan::a_priori_fan(features, &site, size, extent_range(triangles), tol));
     let (acc, triangles) = if let Some(rule) = fan_rule {
-        // every triangle's own plan is this rule: what the regions would give, unplanned
-        let rules = Rules::get();
-        let rule = if rule == TrustedRule::Low { &rules.low } else { &rules.high };
-        let fan = TrustedFan { integrand: &f, rule, tris: triangles };
+        // every triangle's own plan is this rule: planning each is skipped
+        let lanes = rule_lanes(rule);
+        let fan = TrustedTriangles { integrand: &f, tris: triangles, rule: |_| lanes };
         (crate::simd::vectorized(fan), triangles.len())
     } else {
-        // First pass: every fan triangle once, for the tolerance's scale and T/m.
-        regions.clear();
-        Region::push_all(regions, triangles, 0, cfg.max_depth, &f);
-        let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
-        let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
-        if mass_est > DEGENERATE_MASS_RATIO * plain_est {
-            f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
+        plans.clear();
+        Region::plan_all(triangles, &f, plans);
+        let trusted = |(_, plan): &(f64, Plan)| {
+            let forced = cfg.max_depth > 0 && plan.must_split;
+            plan.rule.filter(|_| !forced)
+        };
+        if plans.iter().all(|p| trusted(p).is_some()) {
+            // no triangle to refine: only the total is needed
+            let rule = |k: usize| rule_lanes(trusted(&plans[k]).unwrap_or(TrustedRule::High));
+            let fan = TrustedTriangles { integrand: &f, tris: triangles, rule };
+            (crate::simd::vectorized(fan), triangles.len())
+        } else {
+            // First pass: every fan triangle once, for the tolerance's scale and T/m.
+            regions.clear();
+            Region::push_planned(regions, triangles, plans, 0, cfg.max_depth, &f);
+            let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
+            let mass_est: f64 = regions.iter().map(|r| r.high[MASS]).sum();
+            if mass_est > DEGENERATE_MASS_RATIO * plain_est {
+                f.offset = regions.iter().map(|r| vec_at(&r.high, T)).sum::<Vec3>() / mass_est;
+            }
+            let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
+            let max_regions = cfg.max_triangles as usize;
+            integrate_regions(regions, refinement, &f, budget, cfg.max_depth, max_regions)
         }
-        let budget = cfg.rel_tol * plain_est.abs().max(1e-300);
-        integrate_regions(
-            regions,
-            refinement,
-            &f,
-            budget,
-            cfg.max_depth,
-            cfg.max_triangles as usize,
-        )
     };
 
     let plain = acc[PLAIN];
@@ -777,6 +796,63 @@ mod tests {
             lows > 0 && highs > 0 && 5 * decided > cells_seen,
             "{lows} + {highs} of {cells_seen}"
         );
+    }
+
+    /// The pass over trusted triangles (sums kept per lane pair across them) gives each
+    /// column of the region path (one sum per triangle, then the regions' sum) to
+    /// rounding, with both rules, with and without the Jacobian's columns.
+    #[test]
+    fn trusted_triangles_in_one_pass_equal_the_regions_sum() {
+        let field = DensityField {
+            floor: 0.2,
+            hotspots: vec![Hotspot {
+                azimuth_rate: 0.1,
+                ..Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.5 }, 30.0, 3.0)
+            }],
+        };
+        let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
+        let density = field.freeze(dome.radius, 0.0);
+        let positions: Vec<Vec3> = (0..40)
+            .map(|k| dome.point_at(Spherical { polar: 0.02 * k as f64, azimuth: 2.4 * k as f64 }))
+            .collect();
+        let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
+            .cells(&dome, &positions)
+            .unwrap();
+        let rules = Rules::get();
+        let (mut features, mut tris) = (Vec::new(), Vec::new());
+        for (cell, jacobian) in cells.iter().zip([true, false].into_iter().cycle()) {
+            let ln_scale = density.scale_and_features(cell, &mut features);
+            fan_triangles(cell, &mut tris);
+            let f = AreaIntegrand {
+                site: *cell.site(),
+                density: &density,
+                ln_scale,
+                inv_size: 1.0,
+                offset: Vec3::zeros(),
+                features: &features,
+                parts: nodes::AreaParts { rate: true, jacobian, exact: false },
+                trust_tol: Some(5e-9),
+                series_terms: Kernel::terms_for(cell.security_angle().sin().powi(2)),
+                floor: 0.0,
+            };
+            let rule = |k: usize| if k.is_multiple_of(2) { &rules.low } else { &rules.high };
+            let one_pass =
+                crate::simd::vectorized(TrustedTriangles { integrand: &f, tris: &tris, rule });
+            let mut by_region = [0.0; AREA_K];
+            for (k, tri) in tris.iter().enumerate() {
+                let mut one = [0.0; AREA_K];
+                f.accumulate_rule(rule(k), tri, &mut one);
+                for (s, v) in by_region.iter_mut().zip(one) {
+                    *s += v;
+                }
+            }
+            let used = if jacobian { AREA_K } else { 10 };
+            for (c, (a, b)) in one_pass.iter().zip(by_region).enumerate().take(used) {
+                assert!((a - b).abs() <= 1e-14 * by_region[PLAIN], "column {c}: {a} vs {b}");
+            }
+            assert!(one_pass[used..].iter().all(|&x| x == 0.0));
+            assert!(by_region[PLAIN] > 0.0 && by_region[T_RATE].abs() > 0.0);
+        }
     }
 
     /// The arc integrand's own node loops (Gauss–Kronrod 3/7 sharing its Gauss nodes,

@@ -50,6 +50,62 @@ fn add_pair_sums<const K: usize>(pairs: &[[f64; CHUNK / 2]; K], used: usize, acc
     }
 }
 
+/// Where a chunk's column values go: summed over the chunk at once (`[f64; K]`, the
+/// region path, which needs each triangle's value), or kept per lane over many chunks
+/// ([`LaneSums`], a pass over trusted triangles, which needs only the total).
+pub(crate) trait ColumnSink<const K: usize> {
+    /// Adds the first `used` columns of the values at each lane, `lane(i)`.
+    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize);
+}
+
+impl<const K: usize> ColumnSink<K> for [f64; K] {
+    #[inline(always)]
+    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize) {
+        add_pair_sums(&pair_sums(lane), used, self);
+    }
+}
+
+/// Running sums of K columns over any number of chunks, kept per lane pair (the first
+/// level of `sum_chunk`'s tree, lane j + lane j + 4) and added across the pairs once, at
+/// the end ([`LaneSums::total`]): no horizontal sum per chunk, and the same result for
+/// any vector width.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LaneSums<const K: usize>([[f64; CHUNK / 2]; K]);
+
+impl<const K: usize> Default for LaneSums<K> {
+    fn default() -> Self {
+        LaneSums([[0.0; CHUNK / 2]; K])
+    }
+}
+
+impl<const K: usize> LaneSums<K> {
+    /// Each column summed over the lane pairs.
+    #[inline(always)]
+    pub fn total(&self) -> [f64; K] {
+        self.0.map(|p| (p[0] + p[2]) + (p[1] + p[3]))
+    }
+}
+
+impl<const K: usize> ColumnSink<K> for LaneSums<K> {
+    #[inline(always)]
+    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize) {
+        let pairs = pair_sums(lane);
+        for (sum, pair) in self.0.iter_mut().zip(&pairs).take(used) {
+            for j in 0..CHUNK / 2 {
+                sum[j] += pair[j];
+            }
+        }
+    }
+}
+
+/// The density (φ and ∂φ/∂t) at a chunk's lanes, for [`Chunk::placed`]: a trait rather
+/// than a closure, so that its `#[inline(always)]` keeps it inside the caller's code
+/// (compiled for the caller's vector features; a closure called from a loop over
+/// triangles was not inlined there).
+pub(crate) trait LaneDensity {
+    fn sample(&self, lanes: &Lanes) -> ([f64; CHUNK], [f64; CHUNK]);
+}
+
 /// One chunk of nodes: u (unit), and the weighted density φ·w and ∂φ/∂t·w; lanes past
 /// the chunk's length are u = +z with φ·w = 0, so they add nothing.
 #[derive(Debug, Default)]
@@ -114,17 +170,17 @@ impl Chunk {
     }
 
     /// Chunk `c` of `rule` placed on `tri` (half_det = [`crate::quadrature::half_det`] of
-    /// it): the nodes and their weights, by the same arithmetic, in the same order, as
-    /// [`crate::quadrature::RuleLanes::place`]. [`Chunk::weighted`] then takes the
-    /// density there. (Not a closure for the density: the caller samples it inline, so
-    /// that it is compiled with the caller's vector features.)
+    /// it), with the density `phi_of` gives for the placed lanes: the same arithmetic,
+    /// in the same order, as [`crate::quadrature::RuleLanes::place`] and
+    /// [`Chunk::weighted`].
     #[inline(always)]
-    pub fn place(
+    pub fn placed<D: LaneDensity>(
         rule: &RuleLanes,
         c: usize,
         tri: &[Vec3; 3],
         half_det: f64,
-    ) -> (Lanes, [f64; CHUNK]) {
+        phi_of: &D,
+    ) -> Self {
         let from = c * CHUNK;
         let len = rule.len.saturating_sub(from).min(CHUNK);
         let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len };
@@ -140,7 +196,8 @@ impl Chunk {
             (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
             weights[i] = rule.w[k] * half_det * inv * inv * inv;
         }
-        (lanes, weights)
+        let (phi, rate) = phi_of.sample(&lanes);
+        Chunk::weighted(&lanes, &weights, &phi, &rate)
     }
 
     /// s = u·site, v = u − s·site and the kernels θ, k, and when `DK` dk/ds (see
@@ -225,12 +282,12 @@ pub(crate) struct AreaParts {
 /// h∂φ/∂t, k'φ vvᵀ (6, symmetric), h'φ v — the order of `integrals`' constants. Parts
 /// not in `parts` are left as they are.
 #[inline(always)]
-pub(crate) fn accumulate_area(
+pub(crate) fn accumulate_area<S: ColumnSink<AREA_K>>(
     chunk: &Chunk,
     site: &Vec3,
     terms: usize,
     parts: AreaParts,
-    acc: &mut [f64; AREA_K],
+    acc: &mut S,
 ) {
     let kern = if parts.jacobian {
         chunk.kernels::<true>(site, terms, parts.exact)
@@ -238,9 +295,9 @@ pub(crate) fn accumulate_area(
         chunk.kernels::<false>(site, terms, parts.exact)
     };
     match (parts.jacobian, parts.rate) {
-        (true, _) => area_columns::<true>(chunk, &kern, AREA_K, acc),
-        (false, true) => area_columns::<false>(chunk, &kern, 10, acc),
-        (false, false) => area_columns::<false>(chunk, &kern, 6, acc),
+        (true, _) => area_columns::<true, S>(chunk, &kern, AREA_K, acc),
+        (false, true) => area_columns::<false, S>(chunk, &kern, 10, acc),
+        (false, false) => area_columns::<false, S>(chunk, &kern, 6, acc),
     }
 }
 
@@ -248,11 +305,11 @@ pub(crate) fn accumulate_area(
 /// the lanes (their values loaded once); the Jacobian's 9 only when `JACOBIAN` (then
 /// `used` = [`AREA_K`]). Lloyd needs 6, TVD-D0 the rate's 4 more.
 #[inline(always)]
-fn area_columns<const JACOBIAN: bool>(
+fn area_columns<const JACOBIAN: bool, S: ColumnSink<AREA_K>>(
     chunk: &Chunk,
     kern: &Kernels,
     used: usize,
-    acc: &mut [f64; AREA_K],
+    acc: &mut S,
 ) {
     let lane = |i: usize| {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
@@ -291,7 +348,7 @@ fn area_columns<const JACOBIAN: bool>(
         }
         v
     };
-    add_pair_sums(&pair_sums(lane), used, acc);
+    acc.add_lanes(lane, used);
 }
 
 /// Columns of the arc integrand shared with a neighbour j.
@@ -433,6 +490,37 @@ mod tests {
         }
     }
 
+    /// Lane-pair running sums over many chunks add each column's lanes in a fixed order:
+    /// pair j over the chunks, then the pairs' tree; unused columns stay zero.
+    #[test]
+    fn lane_sums_add_pairs_over_chunks_then_the_tree() {
+        let mut rnd = crate::testing::uniform(0x6c07_8965_5c4f_1b2d);
+        for chunks in [1usize, 2, 7] {
+            let cols: Vec<[[f64; CHUNK]; 5]> = (0..chunks)
+                .map(|_| {
+                    std::array::from_fn(|_| {
+                        std::array::from_fn(|_| (rnd() - 0.5) * 10f64.powf(16.0 * rnd() - 8.0))
+                    })
+                })
+                .collect();
+            let mut sums = LaneSums::<5>::default();
+            for chunk in &cols {
+                sums.add_lanes(|i| std::array::from_fn(|c| chunk[c][i]), 4);
+            }
+            let mut expected = [0.0; 5];
+            for (c, e) in expected.iter_mut().enumerate().take(4) {
+                let mut pairs = [0.0; CHUNK / 2];
+                for chunk in &cols {
+                    for (j, p) in pairs.iter_mut().enumerate() {
+                        *p += chunk[c][j] + chunk[c][j + CHUNK / 2];
+                    }
+                }
+                *e = (pairs[0] + pairs[2]) + (pairs[1] + pairs[3]);
+            }
+            assert_eq!(sums.total().map(f64::to_bits), expected.map(f64::to_bits));
+        }
+    }
+
     #[test]
     fn the_vectorized_build_gives_the_same_bits() {
         let field = DensityField {
@@ -477,13 +565,20 @@ mod tests {
         }
     }
 
-    /// Nodes placed in lanes ([`Chunk::place`]) are those of the scalar reference
+    /// Nodes placed in lanes ([`Chunk::placed`]) are those of the scalar reference
     /// ([`RuleLanes::place`], then [`Chunk::weighted`]) bit for bit, in the baseline
     /// and in the AVX2 build.
     struct Placed<'a> {
         rule: &'a RuleLanes,
         tri: [Vec3; 3],
         density: &'a FrozenField,
+    }
+
+    impl LaneDensity for Placed<'_> {
+        #[inline(always)]
+        fn sample(&self, lanes: &Lanes) -> ([f64; CHUNK], [f64; CHUNK]) {
+            self.density.sample_lanes(lanes, 0.3, true)
+        }
     }
 
     impl NodeWork for Placed<'_> {
@@ -493,9 +588,7 @@ mod tests {
             let half_det = crate::quadrature::half_det(&self.tri);
             let mut bits = Vec::new();
             for c in 0..self.rule.len.div_ceil(CHUNK) {
-                let (lanes, weights) = Chunk::place(self.rule, c, &self.tri, half_det);
-                let (phi, rate) = self.density.sample_lanes(&lanes, 0.3, true);
-                let chunk = Chunk::weighted(&lanes, &weights, &phi, &rate);
+                let chunk = Chunk::placed(self.rule, c, &self.tri, half_det, &self);
                 for v in [chunk.x, chunk.y, chunk.z, chunk.phi, chunk.rate] {
                     bits.extend(v.iter().map(|x| x.to_bits()));
                 }

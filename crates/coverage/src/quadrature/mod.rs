@@ -203,13 +203,19 @@ fn extent(points: &[Vec3]) -> f64 {
 
 /// Largest distance between any two of `points`.
 fn longest_chord(points: &[Vec3]) -> f64 {
-    let mut chord: f64 = 0.0;
+    longest_chord2(points).sqrt()
+}
+
+/// Its square (√ is monotone and correctly rounded: the same chord as the largest of the
+/// distances).
+fn longest_chord2(points: &[Vec3]) -> f64 {
+    let mut chord2: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
         for b in &points[i + 1..] {
-            chord = chord.max((a - b).norm());
+            chord2 = chord2.max((a - b).norm_squared());
         }
     }
-    chord
+    chord2
 }
 
 /// The angle of a chord of the unit sphere.
@@ -221,11 +227,11 @@ fn angle_of_chord(chord: f64) -> f64 {
 pub(crate) fn extent_range(tris: &[[Vec3; 3]]) -> (f64, f64) {
     let (mut least, mut largest) = (f64::INFINITY, 0.0f64);
     for tri in tris {
-        let chord = longest_chord(tri);
-        least = least.min(chord);
-        largest = largest.max(chord);
+        let chord2 = longest_chord2(tri);
+        least = least.min(chord2);
+        largest = largest.max(chord2);
     }
-    (angle_of_chord(least), angle_of_chord(largest))
+    (angle_of_chord(least.sqrt()), angle_of_chord(largest.sqrt()))
 }
 
 #[inline]
@@ -279,19 +285,56 @@ impl<const K: usize> Region<K> {
         f: &F,
     ) {
         for batch in tris.chunks(PLAN_LANES) {
-            let mut sizes = [0.0; PLAN_LANES];
-            for (size, tri) in sizes.iter_mut().zip(batch) {
-                *size = extent(tri);
-            }
-            let mut plans = [Plan::default(); PLAN_LANES];
-            f.plan_triangles(batch, &sizes[..batch.len()], &mut plans[..batch.len()]);
-            for ((tri, size), plan) in batch.iter().zip(sizes).zip(plans) {
+            let mut plans = [(0.0, Plan::default()); PLAN_LANES];
+            Region::<K>::plan_batch(batch, f, &mut plans[..batch.len()]);
+            for (tri, (size, plan)) in batch.iter().zip(plans) {
                 regions.push(Region::planned(*tri, depth, max_depth, f, size, plan));
             }
         }
     }
 
+    /// `plans +=` each triangle's extent and plan, as [`Region::push_all`] makes them.
+    pub(crate) fn plan_all<F: Integrand<K>>(
+        tris: &[[Vec3; 3]],
+        f: &F,
+        plans: &mut Vec<(f64, Plan)>,
+    ) {
+        for batch in tris.chunks(PLAN_LANES) {
+            let mut batch_plans = [(0.0, Plan::default()); PLAN_LANES];
+            Region::<K>::plan_batch(batch, f, &mut batch_plans[..batch.len()]);
+            plans.extend_from_slice(&batch_plans[..batch.len()]);
+        }
+    }
+
+    /// [`Region::push_all`] with the plans of [`Region::plan_all`].
+    pub(crate) fn push_planned<F: Integrand<K>>(
+        regions: &mut Vec<Self>,
+        tris: &[[Vec3; 3]],
+        plans: &[(f64, Plan)],
+        depth: u32,
+        max_depth: u32,
+        f: &F,
+    ) {
+        for (tri, &(size, plan)) in tris.iter().zip(plans) {
+            regions.push(Region::planned(*tri, depth, max_depth, f, size, plan));
+        }
+    }
+
+    /// The extents and plans of up to [`PLAN_LANES`] triangles, made together.
+    fn plan_batch<F: Integrand<K>>(batch: &[[Vec3; 3]], f: &F, out: &mut [(f64, Plan)]) {
+        let mut sizes = [0.0; PLAN_LANES];
+        for (size, tri) in sizes.iter_mut().zip(batch) {
+            *size = extent(tri);
+        }
+        let mut plans = [Plan::default(); PLAN_LANES];
+        f.plan_triangles(batch, &sizes[..batch.len()], &mut plans[..batch.len()]);
+        for ((o, size), plan) in out.iter_mut().zip(sizes).zip(plans) {
+            *o = (size, plan);
+        }
+    }
+
     /// The region of `tri`, whose extent is `size`, under `plan`.
+    #[inline(always)] // built in place in the regions' vector, not copied there
     fn planned<F: Integrand<K>>(
         tri: [Vec3; 3],
         depth: u32,
