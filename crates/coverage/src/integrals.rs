@@ -244,6 +244,14 @@ impl<'r, F: FrozenDensity, R: Fn(usize) -> &'r RuleLanes> crate::simd::NodeWork
     type Output = [f64; AREA_K];
     #[inline(always)]
     fn run(self) -> [f64; AREA_K] {
+        if self.integrand.parts.jacobian {
+            // 19 columns: summed per chunk (lane-pair sums of them all stay in memory)
+            let mut total = [0.0; AREA_K];
+            for (k, tri) in self.tris.iter().enumerate() {
+                self.integrand.triangle_in_lanes((self.rule)(k), tri, &mut total);
+            }
+            return total;
+        }
         let mut sums = nodes::LaneSums::default();
         for (k, tri) in self.tris.iter().enumerate() {
             self.integrand.triangle_in_lanes((self.rule)(k), tri, &mut sums);
