@@ -213,15 +213,18 @@ impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
     }
 }
 
-/// One triangle rule of the area integrand, for [`crate::simd::vectorized`].
-struct TriangleRule<'a, F> {
+/// One triangle rule of the area integrand added into a sink, for
+/// [`crate::simd::vectorized`].
+struct TriangleRule<'a, F, S> {
     integrand: &'a AreaIntegrand<'a, F>,
     rule: &'a RuleLanes,
     tri: &'a [Vec3; 3],
-    acc: &'a mut [f64; AREA_K],
+    acc: &'a mut S,
 }
 
-impl<F: FrozenDensity> crate::simd::NodeWork for TriangleRule<'_, F> {
+impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
+    for TriangleRule<'_, F, S>
+{
     type Output = ();
     #[inline(always)]
     fn run(self) {
@@ -229,34 +232,46 @@ impl<F: FrozenDensity> crate::simd::NodeWork for TriangleRule<'_, F> {
     }
 }
 
-/// Trusted rules on triangles, for [`crate::simd::vectorized`]: their total, kept per
-/// lane over all the chunks ([`nodes::LaneSums`]).
-struct TrustedTriangles<'a, F, R> {
-    integrand: &'a AreaIntegrand<'a, F>,
-    tris: &'a [[Vec3; 3]],
-    /// The rule of triangle k.
-    rule: R,
-}
-
-impl<'r, F: FrozenDensity, R: Fn(usize) -> &'r RuleLanes> crate::simd::NodeWork
-    for TrustedTriangles<'_, F, R>
-{
-    type Output = [f64; AREA_K];
-    #[inline(always)]
-    fn run(self) -> [f64; AREA_K] {
-        if self.integrand.parts.jacobian {
-            // 19 columns: summed per chunk (lane-pair sums of them all stay in memory)
-            let mut total = [0.0; AREA_K];
-            for (k, tri) in self.tris.iter().enumerate() {
-                self.integrand.triangle_in_lanes((self.rule)(k), tri, &mut total);
+impl<F: FrozenDensity> AreaIntegrand<'_, F> {
+    /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
+    /// the Jacobian the sums are kept per lane pair over all the chunks
+    /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
+    /// memory) each chunk is summed at once. One vectorized call per triangle: a loop
+    /// over triangles inside one call compiled to slower code (more spills).
+    fn trusted_triangles<'r>(
+        &self,
+        tris: &[[Vec3; 3]],
+        rule: impl Fn(usize) -> &'r RuleLanes,
+    ) -> [f64; AREA_K] {
+        fn each<
+            'r,
+            F: FrozenDensity,
+            S: nodes::ColumnSink<AREA_K>,
+            R: Fn(usize) -> &'r RuleLanes,
+        >(
+            f: &AreaIntegrand<'_, F>,
+            tris: &[[Vec3; 3]],
+            rule: R,
+            acc: &mut S,
+        ) {
+            for (k, tri) in tris.iter().enumerate() {
+                crate::simd::vectorized(TriangleRule {
+                    integrand: f,
+                    rule: rule(k),
+                    tri,
+                    acc: &mut *acc,
+                });
             }
-            return total;
         }
-        let mut sums = nodes::LaneSums::default();
-        for (k, tri) in self.tris.iter().enumerate() {
-            self.integrand.triangle_in_lanes((self.rule)(k), tri, &mut sums);
+        if self.parts.jacobian {
+            let mut total = [0.0; AREA_K];
+            each(self, tris, rule, &mut total);
+            total
+        } else {
+            let mut sums = nodes::LaneSums::default();
+            each(self, tris, rule, &mut sums);
+            sums.total()
         }
-        sums.total()
     }
 }
 
@@ -611,8 +626,7 @@ fn integrate_with<F: FrozenDensity>(
     let (acc, triangles) = if let Some(rule) = fan_rule {
         // every triangle's own plan is this rule: planning each is skipped
         let lanes = rule_lanes(rule);
-        let fan = TrustedTriangles { integrand: &f, tris: triangles, rule: |_| lanes };
-        (crate::simd::vectorized(fan), triangles.len())
+        (f.trusted_triangles(triangles, |_| lanes), triangles.len())
     } else {
         plans.clear();
         Region::plan_all(triangles, &f, plans);
@@ -623,8 +637,7 @@ fn integrate_with<F: FrozenDensity>(
         if plans.iter().all(|p| trusted(p).is_some()) {
             // no triangle to refine: only the total is needed
             let rule = |k: usize| rule_lanes(trusted(&plans[k]).unwrap_or(TrustedRule::High));
-            let fan = TrustedTriangles { integrand: &f, tris: triangles, rule };
-            (crate::simd::vectorized(fan), triangles.len())
+            (f.trusted_triangles(triangles, rule), triangles.len())
         } else {
             // First pass: every fan triangle once, for the tolerance's scale and T/m.
             regions.clear();
@@ -844,8 +857,7 @@ mod tests {
                 floor: 0.0,
             };
             let rule = |k: usize| if k.is_multiple_of(2) { &rules.low } else { &rules.high };
-            let one_pass =
-                crate::simd::vectorized(TrustedTriangles { integrand: &f, tris: &tris, rule });
+            let one_pass = f.trusted_triangles(&tris, rule);
             let mut by_region = [0.0; AREA_K];
             for (k, tri) in tris.iter().enumerate() {
                 let mut one = [0.0; AREA_K];
