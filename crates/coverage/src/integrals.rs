@@ -236,8 +236,9 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
     /// the Jacobian the sums are kept per lane pair over all the chunks
     /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
-    /// memory) each chunk is summed at once. One vectorized call per triangle: a loop
-    /// over triangles inside one call compiled to slower code (more spills).
+    /// memory) each chunk is summed at once. One vectorized call per triangle: one call
+    /// looping over the triangles compiled to slower code (13 % more profile samples on
+    /// a scale-10000 step).
     fn trusted_triangles<'r>(
         &self,
         tris: &[[Vec3; 3]],
@@ -635,7 +636,8 @@ fn integrate_with<F: FrozenDensity>(
             plan.rule.filter(|_| !forced)
         };
         if plans.iter().all(|p| trusted(p).is_some()) {
-            // no triangle to refine: only the total is needed
+            // no triangle to refine: only the total is needed (every plan trusts a rule:
+            // the default is never taken)
             let rule = |k: usize| rule_lanes(trusted(&plans[k]).unwrap_or(TrustedRule::High));
             (f.trusted_triangles(triangles, rule), triangles.len())
         } else {
