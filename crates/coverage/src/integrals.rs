@@ -620,13 +620,12 @@ fn integrate_with<F: FrozenDensity>(
 
     fan_triangles(cell, triangles);
     let rules = Rules::get();
-    let rule_lanes = |rule| if rule == TrustedRule::Low { &rules.low } else { &rules.high };
     let fan_rule = f
         .trust_tol
         .and_then(|tol| Plan::a_priori_fan(features, &site, size, extent_range(triangles), tol));
     let (acc, triangles) = if let Some(rule) = fan_rule {
         // every triangle's own plan is this rule: planning each is skipped
-        let lanes = rule_lanes(rule);
+        let lanes = rules.trusted(rule);
         (f.trusted_triangles(triangles, |_| lanes), triangles.len())
     } else {
         plans.clear();
@@ -638,7 +637,7 @@ fn integrate_with<F: FrozenDensity>(
         if plans.iter().all(|p| trusted(p).is_some()) {
             // no triangle to refine: only the total is needed (every plan trusts a rule:
             // the default is never taken)
-            let rule = |k: usize| rule_lanes(trusted(&plans[k]).unwrap_or(TrustedRule::High));
+            let rule = |k: usize| rules.trusted(trusted(&plans[k]).unwrap_or(TrustedRule::High));
             (f.trusted_triangles(triangles, rule), triangles.len())
         } else {
             // First pass: every fan triangle once, for the tolerance's scale and T/m.

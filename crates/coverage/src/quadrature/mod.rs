@@ -200,16 +200,11 @@ pub(crate) fn half_det(tri: &[Vec3; 3]) -> f64 {
 
 /// Largest angle between any two of `points` (radians; chord-based, fine for sizes).
 fn extent(points: &[Vec3]) -> f64 {
-    angle_of_chord(longest_chord(points))
+    angle_of_chord(longest_chord2(points).sqrt())
 }
 
-/// Largest distance between any two of `points`.
-fn longest_chord(points: &[Vec3]) -> f64 {
-    longest_chord2(points).sqrt()
-}
-
-/// Its square (√ is monotone and correctly rounded: the same chord as the largest of the
-/// distances).
+/// The square of the largest distance between any two of `points` (√ is monotone and
+/// correctly rounded: its root is the largest of the distances).
 fn longest_chord2(points: &[Vec3]) -> f64 {
     let mut chord2: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
@@ -348,8 +343,7 @@ impl<const K: usize> Region<K> {
         let rules = Rules::get();
         let forced = depth < max_depth && plan.must_split;
         if !forced && let Some(trusted) = plan.rule {
-            let rule = if trusted == TrustedRule::Low { &rules.low } else { &rules.high };
-            let high = apply_rule(rule, &tri, f);
+            let high = apply_rule(rules.trusted(trusted), &tri, f);
             return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
         }
         let high = apply_rule(&rules.high, &tri, f);

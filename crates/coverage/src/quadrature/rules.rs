@@ -85,6 +85,14 @@ impl Rules {
             low: RuleLanes::new(&radon5()),
         })
     }
+
+    /// The lanes of a rule trusted a priori.
+    pub(crate) fn trusted(&self, rule: super::TrustedRule) -> &RuleLanes {
+        match rule {
+            super::TrustedRule::Low => &self.low,
+            super::TrustedRule::High => &self.high,
+        }
+    }
 }
 
 /// A triangle rule as structure-of-arrays lanes: barycentric λ₀, λ₁, λ₂ and weights,
