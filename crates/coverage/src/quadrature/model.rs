@@ -8,7 +8,7 @@ use crate::geometry::Vec3;
 /// The a-priori envelope of the degree-8 rule's relative error on the geometry alone
 /// (a constant density) over a region of extent `size`: C₈ (size·G)⁹.
 pub(crate) fn geometry_envelope(size: f64) -> f64 {
-    TRUST_C_HIGH * (size * GEOMETRY_RATE).powi(9)
+    GEOMETRY_C * (size * GEOMETRY_RATE).powi(9)
 }
 
 /// An integrand's a-priori view of one region ([`Integrand::plan`]).
@@ -120,10 +120,15 @@ pub(crate) enum TrustedRule {
     High,
 }
 
-/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 1.3e-6).
-const TRUST_C_LOW: f64 = 5e-6;
-/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 3e-11).
-const TRUST_C_HIGH: f64 = 1.2e-10;
+/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 7.1e-7).
+const TRUST_C_LOW: f64 = 2.8e-6;
+/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 4.2e-12; the
+/// constant had been 1.2e-10, fitted before the geometry's rate was raised to 6/rad).
+const TRUST_C_HIGH: f64 = 1.7e-11;
+/// The constant of [`geometry_envelope`]: the degree-8 constant the floor's least error
+/// was calibrated with (see `AreaIntegrand::least_error`), kept apart from the trust
+/// model's, which it need not follow.
+const GEOMETRY_C: f64 = 1.2e-10;
 /// The geometry's own rate (1/rad): the radial projection, the area element and the
 /// kernels vary on ~0.2 rad (fitted with the density constant: 6/rad). The envelope
 /// tests below (φ and its first moments) would still hold at 3/rad, but not everything
@@ -168,7 +173,7 @@ const MODEL_EXPONENTS: [i32; 3] = [6, 9, 10];
 /// bounds φ from below, the same per feature weighted by the feature's share of φ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Smoothness {
-    /// ρ = size · (G + max_k rate_k).
+    /// ρ = size · max_k √(G² + rate_k²) (size · G without features).
     pub ratio: f64,
     /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
     shared: [f64; 3],
@@ -178,9 +183,15 @@ pub(crate) struct Smoothness {
 }
 
 impl Smoothness {
-    /// The ratio is the extent times the geometry's [`GEOMETRY_RATE`] plus, for each
-    /// Gaussian feature exp(−D²/w²) at angular distance D, its log-slope 2D/w² (taken
-    /// half a region beyond the midpoint) and its curvature rate 2/w.
+    /// The ratio is the extent times the geometry's [`GEOMETRY_RATE`] G combined with,
+    /// for each Gaussian feature exp(−D²/w²) at angular distance D, its rate: the
+    /// log-slope 2D/w² (taken half a region beyond the midpoint) plus the curvature
+    /// rate 2/w. G and the feature's rate are combined in quadrature, √(G² + rate²):
+    /// where one dominates it is the same as their sum, and where they are alike the sum
+    /// overstated the errors. The envelope tests' worst case is where one dominates
+    /// (its ratio to the model moved from 0.034 to 0.035 for Dunavant), while near a
+    /// hot spot of w ≈ 0.3 rad (2/w ≈ G, the paper's density at N = 300) the measured
+    /// errors had been 300–1000× below the summed model.
     ///
     /// With a floor f, φ = f + Σ_k g_k and the error of a rule is the sum of its errors
     /// on each part: on the floor (times the geometry) C ρ_G^n relative to ∫f, on g_k
@@ -253,7 +264,8 @@ impl Smoothness {
         // D is not smooth at the antipode: no a-priori model there
         let rate =
             if far > NEAR_ANTIPODE { f64::INFINITY } else { 2.0 * inv_w * (far * inv_w + 1.0) };
-        let rho = size * (GEOMETRY_RATE + rate);
+        // the geometry's and the feature's rates combined in quadrature (see `Smoothness::of`)
+        let rho = size * (GEOMETRY_RATE * GEOMETRY_RATE + rate * rate).sqrt();
         self.ratio = self.ratio.max(rho);
         // every point of the region is within `size` of its midpoint
         let near = (near_d - size).max(0.0) * inv_w;
@@ -435,11 +447,12 @@ mod tests {
                 }
             }
         }
-        // the model must also be tight enough to be useful: within 100× of the worst case
-        assert!(worst.iter().all(|w| *w > 0.01), "model far too loose: {worst:?}");
+        // the model must also be tight enough to be useful: within 10× of the worst case
+        // (it is within 2–3×; a stale constant 30× too loose went unnoticed at 100×)
+        assert!(worst.iter().all(|w| *w > 0.1), "model far too loose: {worst:?}");
         // over a floor, the share-weighted form is in use and as tight
         assert!(shared_count.iter().all(|c| *c > 1000), "share-weighted form: {shared_count:?}");
-        assert!(shared_worst.iter().all(|w| *w > 0.01), "shares far too loose: {shared_worst:?}");
+        assert!(shared_worst.iter().all(|w| *w > 0.1), "shares far too loose: {shared_worst:?}");
     }
     /// The arc model of [`trusted_arc`] is an upper envelope of Gauss–Legendre 5's
     /// errors on Gaussian hot spots, as the triangle model is for its rules.
@@ -499,6 +512,6 @@ mod tests {
                 }
             }
         }
-        assert!(worst > 0.01, "model far too loose: {worst}");
+        assert!(worst > 0.1, "model far too loose: {worst}");
     }
 }
