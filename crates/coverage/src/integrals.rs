@@ -42,8 +42,8 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc, integrate_regions,
-    kronrod_gauss_separately,
+    TrustedRule, extent_range, fan_midpoint_reach, geometry_envelope, half_det, integrate_arc,
+    integrate_regions, kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -495,15 +495,15 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 }
 
 /// The fan triangles (site, v_k, v_k+1) into `out`, split until every edge is at most
-/// `MAX_TRIANGLE_EDGE`.
-fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) {
+/// `MAX_TRIANGLE_EDGE`; whether any was split (then a triangle need not hold the site).
+fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
     let site = *cell.site();
     let verts = cell.vertices();
     out.clear();
     let fan = (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]);
     if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
         out.extend(fan); // every edge is at most 2R: nothing to split
-        return;
+        return false;
     }
     let mut todo: Vec<[Vec3; 3]> = fan.collect();
     while let Some(t) = todo.pop() {
@@ -519,6 +519,7 @@ fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) {
             out.push(t);
         }
     }
+    true
 }
 
 /// Per-thread buffers of [`integrate_frozen`], kept between cells so that a swarm's
@@ -618,11 +619,12 @@ fn integrate_with<F: FrozenDensity>(
         floor: crate::fastmath::exp(density.ln_floor() - ln_scale),
     };
 
-    fan_triangles(cell, triangles);
+    let split = fan_triangles(cell, triangles);
     let rules = Rules::get();
+    let reach = if split { size } else { fan_midpoint_reach(size) };
     let fan_rule = f
         .trust_tol
-        .and_then(|tol| Plan::a_priori_fan(features, &site, size, extent_range(triangles), tol));
+        .and_then(|tol| Plan::a_priori_fan(features, &site, reach, extent_range(triangles), tol));
     let (acc, triangles) = if let Some(rule) = fan_rule {
         // every triangle's own plan is this rule: planning each is skipped
         let lanes = rules.trusted(rule);
@@ -755,18 +757,23 @@ mod tests {
         }
     }
 
-    /// Where the fan's bounds name a rule, it is every triangle's own plan: swarms of 300
-    /// and 3,000 over hot spots from sharp to wide, with and without a floor, at two
-    /// tolerances. The bounds must also decide (both rules) in one cell of five, or the
-    /// path is dead (here they decide in none to half of the cells, by density).
+    /// Where the fan's bounds name a rule, it is every triangle's own plan: swarms of 20
+    /// (split fans), 300 and 3,000 over hot spots from sharp to wide, with and without a
+    /// floor, at two tolerances; and every triangle's midpoint is within the reach the
+    /// bounds were given. The bounds must also decide (both rules) in one cell of five,
+    /// or the path is dead (here they decide in none to half of the cells, by density).
     #[test]
     fn a_fan_rule_is_every_triangles_own_plan() {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
-        let (mut cells_seen, mut decided, mut lows, mut highs) = (0, 0, 0, 0);
-        for (n, sigma, floor) in
-            [(300, 30.0, 0.2), (3000, 30.0, 0.2), (3000, 8.0, 0.0), (300, 3.0, 0.05)]
-        {
+        let (mut cells_seen, mut decided, mut lows, mut highs, mut splits) = (0, 0, 0, 0, 0);
+        for (n, sigma, floor) in [
+            (20, 30.0, 0.2),
+            (300, 30.0, 0.2),
+            (3000, 30.0, 0.2),
+            (3000, 8.0, 0.0),
+            (300, 3.0, 0.05),
+        ] {
             let field = DensityField {
                 floor,
                 hotspots: vec![
@@ -785,10 +792,17 @@ mod tests {
                 .cells(&dome, &positions)
                 .unwrap();
             let (mut features, mut tris) = (Vec::new(), Vec::new());
-            for cell in cells.iter().step_by(n / 300) {
+            for cell in cells.iter().step_by((n / 300).max(1)) {
                 density.scale_and_features(cell, &mut features);
-                fan_triangles(cell, &mut tris);
-                let reach = cell.security_angle().max(1e-12);
+                let split = fan_triangles(cell, &mut tris);
+                splits += usize::from(split);
+                let size = cell.security_angle().max(1e-12);
+                let reach = if split { size } else { fan_midpoint_reach(size) };
+                for tri in &tris {
+                    let mid = tri.iter().sum::<Vec3>().normalize();
+                    let d = crate::geometry::angle_between(cell.site(), &mid);
+                    assert!(d <= reach * (1.0 + 1e-12), "N = {n}: midpoint at {d} > {reach}");
+                }
                 for tol in [5e-9, 5e-7] {
                     cells_seen += 1;
                     let fan =
@@ -815,8 +829,8 @@ mod tests {
             }
         }
         assert!(
-            lows > 0 && highs > 0 && 5 * decided > cells_seen,
-            "{lows} + {highs} of {cells_seen}"
+            lows > 0 && highs > 0 && 5 * decided > cells_seen && splits > 0,
+            "{lows} + {highs} of {cells_seen}, {splits} split fans"
         );
     }
 

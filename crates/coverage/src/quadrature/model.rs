@@ -67,9 +67,10 @@ impl Plan {
 
 impl Plan {
     /// The rule that [`Plan::a_priori`] would trust on every one of a cell's triangles,
-    /// when bounds of their models decide it without planning each one: every triangle
-    /// (its midpoint included) lies within `reach` of `site`, and their extents are
-    /// within `sizes` = (least, largest).
+    /// when bounds of their models decide it without planning each one: every triangle's
+    /// midpoint lies within `reach` of `site` (the security angle R, or
+    /// [`fan_midpoint_reach`] of it for an unsplit fan), and their extents are within
+    /// `sizes` = (least, largest).
     ///
     /// The model grows with a region's extent and with its midpoint's distance to a
     /// feature where the slope is taken, and shrinks with that distance where the
@@ -103,6 +104,23 @@ impl Plan {
                 (TrustedRule::Low.model(&lower) > tol).then_some(TrustedRule::High)
             }
         }
+    }
+}
+
+/// How far from the site s the midpoint normalize(s + a + b) of a fan triangle (s, a, b)
+/// can be when a and b are within `reach` = R ≤ π/2 of s: with s the pole, its tangent is
+/// |a_t + b_t| / (1 + a_z + b_z) ≤ 2 sin R / (1 + 2 cos R), and that angle is
+/// R (2/3 + R²/81 + …): at most 0.67 R up to R = 0.5 (0.66971 R there), the cells whose fan
+/// is not split. [`Smoothness`] measures a region from its midpoint, so the fan's bounds
+/// need only this.
+pub(crate) fn fan_midpoint_reach(reach: f64) -> f64 {
+    if reach <= 0.5 {
+        0.67 * reach
+    } else if reach <= std::f64::consts::FRAC_PI_2 {
+        let (sin, cos) = reach.sin_cos();
+        (2.0 * sin).atan2(1.0 + 2.0 * cos).min(reach)
+    } else {
+        reach
     }
 }
 
@@ -330,6 +348,33 @@ mod tests {
             axpy(&mut acc, 1.0, &uniformly_refined(child, f, depth - 1));
         }
         acc
+    }
+
+    /// The fan's midpoint reach bounds the midpoints of (s, a, b) with a, b within R of
+    /// s, sampled up to π/2, and its 0.67 R form stays above the closed form up to 0.5.
+    #[test]
+    fn fan_midpoints_are_within_their_reach() {
+        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
+        let mut tightest = 0.0f64;
+        for k in 1..=400 {
+            let reach = std::f64::consts::FRAC_PI_2 * k as f64 / 400.0;
+            let (sin, cos) = reach.sin_cos();
+            let closed = (2.0 * sin).atan2(1.0 + 2.0 * cos);
+            assert!(fan_midpoint_reach(reach) >= closed, "R = {reach}");
+            for _ in 0..50 {
+                let corner = |r: f64, a: f64| {
+                    let d = reach * r;
+                    Vec3::new(d.sin() * a.cos(), d.sin() * a.sin(), d.cos())
+                };
+                let (ra, aa, ab) = (rnd().sqrt(), TAU * rnd(), TAU * rnd());
+                let (a, b) = (corner(ra, aa), corner(1.0, ab));
+                let mid = (Vec3::z() + a + b).normalize();
+                let d = crate::geometry::angle_between(&Vec3::z(), &mid);
+                assert!(d <= fan_midpoint_reach(reach) * (1.0 + 1e-12), "R = {reach}: {d}");
+                tightest = tightest.max(d / fan_midpoint_reach(reach));
+            }
+        }
+        assert!(tightest > 0.99, "the bound is loose: {tightest}");
     }
 
     /// Triangles planned together get the plans, and the very models, of triangles
