@@ -42,8 +42,8 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedRule, extent_range, fan_midpoint_reach, geometry_envelope, half_det, integrate_arc,
-    integrate_regions, kronrod_gauss_separately,
+    TrustedRule, angle_of_chord, extent_range, fan_midpoint_reach, geometry_envelope, half_det,
+    integrate_arc, integrate_regions, kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -318,6 +318,9 @@ struct ArcIntegrand<'a, F> {
     features: &'a [DensityFeature],
     /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
     trust_tol: Option<f64>,
+    /// Every arc of the cell trusts Gauss–Legendre 5 by [`Plan::a_priori_arcs`]: each
+    /// arc's own plan is known without computing it.
+    all_trusted: bool,
     series_terms: usize,
     /// As [`nodes::AreaParts::exact`].
     exact: bool,
@@ -374,6 +377,9 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
     }
 
     fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
+        if self.all_trusted {
+            return Plan { must_split: false, rule: None, arc: true };
+        }
         Plan::a_priori(self.features, ends, size, self.trust_tol, true)
     }
 }
@@ -680,6 +686,10 @@ fn integrate_with<F: FrozenDensity>(
             - (delta / r) * vec_at(&acc, B).transpose())
             / m_hat;
         let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / cell.arcs().len().max(1) as f64;
+        let longest2 = cell.arcs().map(|a| (a.start - a.end).norm_squared()).fold(0.0, f64::max);
+        let longest = angle_of_chord(longest2.sqrt());
+        let all_trusted =
+            f.trust_tol.is_some_and(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
         for nb in cell.neighbours() {
             let g = ArcIntegrand {
                 site,
@@ -688,6 +698,7 @@ fn integrate_with<F: FrozenDensity>(
                 ln_scale,
                 features,
                 trust_tol: f.trust_tol,
+                all_trusted,
                 series_terms: f.series_terms,
                 exact: f.parts.exact,
             };
@@ -757,7 +768,8 @@ mod tests {
         }
     }
 
-    /// Where the fan's bounds name a rule, it is every triangle's own plan: swarms of 20
+    /// Where the fan's bounds name a rule, it is every triangle's own plan, and where the
+    /// arcs' bound trusts Gauss–Legendre 5, so does every arc's own plan: swarms of 20
     /// (split fans), 300 and 3,000 over hot spots from sharp to wide, with and without a
     /// floor, at two tolerances; and every triangle's midpoint is within the reach the
     /// bounds were given. The bounds must also decide (both rules) in one cell of five,
@@ -767,6 +779,7 @@ mod tests {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut splits) = (0, 0, 0, 0, 0);
+        let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
             (300, 30.0, 0.2),
@@ -803,8 +816,26 @@ mod tests {
                     let d = crate::geometry::angle_between(cell.site(), &mid);
                     assert!(d <= reach * (1.0 + 1e-12), "N = {n}: midpoint at {d} > {reach}");
                 }
+                let longest2 =
+                    cell.arcs().map(|a| (a.start - a.end).norm_squared()).fold(0.0, f64::max);
                 for tol in [5e-9, 5e-7] {
                     cells_seen += 1;
+                    let longest = angle_of_chord(longest2.sqrt());
+                    if Plan::a_priori_arcs(&features, cell.site(), size, longest, tol) {
+                        arcs_decided += 1;
+                        for arc in cell.arcs() {
+                            let angle = crate::geometry::angle_between(&arc.start, &arc.end);
+                            let own = Plan::a_priori(
+                                &features,
+                                &[arc.start, arc.end],
+                                angle,
+                                Some(tol),
+                                true,
+                            );
+                            let expected = Plan { must_split: false, rule: None, arc: true };
+                            assert_eq!(own, expected, "arc: N = {n}, σ = {sigma}, tol {tol}");
+                        }
+                    }
                     let fan =
                         Plan::a_priori_fan(&features, cell.site(), reach, extent_range(&tris), tol);
                     let Some(rule) = fan else { continue };
@@ -831,6 +862,10 @@ mod tests {
         assert!(
             lows > 0 && highs > 0 && 5 * decided > cells_seen && splits > 0,
             "{lows} + {highs} of {cells_seen}, {splits} split fans"
+        );
+        assert!(
+            5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
+            "arcs decided in {arcs_decided} of {cells_seen}"
         );
     }
 
@@ -915,6 +950,7 @@ mod tests {
                     ln_scale: 0.0,
                     features: &[],
                     trust_tol,
+                    all_trusted: false,
                     series_terms: Kernel::terms_for(0.1),
                     exact: false,
                 };

@@ -107,6 +107,29 @@ impl Plan {
     }
 }
 
+impl Plan {
+    /// Whether [`Plan::a_priori`] would trust Gauss–Legendre 5 on every one of a cell's
+    /// arcs (and split none), when a bound of their models decides it without planning
+    /// each one: every arc's midpoint lies within `reach` of `site` (the security angle:
+    /// the arcs bound the cell) and no arc is longer than `longest`. The bound takes the
+    /// longest arc, the farthest distance for the slope and the nearest for the share and
+    /// the resolution test, as [`Plan::a_priori_fan`]'s upper bound does.
+    pub(crate) fn a_priori_arcs(
+        features: &[DensityFeature],
+        site: &Vec3,
+        reach: f64,
+        longest: f64,
+        tol: f64,
+    ) -> bool {
+        let mut upper = Smoothness::of_extent(longest);
+        for f in features {
+            let d = crate::geometry::angle_between(site, &f.center);
+            upper.add_at(f, (d + reach, (d - reach).max(0.0)), longest);
+        }
+        !upper.unresolved && trusted_arc(&upper, tol)
+    }
+}
+
 /// How far from the site s the midpoint normalize(s + a + b) of a fan triangle (s, a, b)
 /// can be when a and b are within `reach` = R ≤ π/2 of s: with s the pole, its tangent is
 /// |a_t + b_t| / (1 + a_z + b_z) ≤ 2 sin R / (1 + 2 cos R), and that angle is
