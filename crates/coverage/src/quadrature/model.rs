@@ -161,10 +161,11 @@ pub(crate) enum TrustedRule {
     High,
 }
 
-/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 7.1e-7).
+/// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 7.1e-7, as below).
 const TRUST_C_LOW: f64 = 2.8e-6;
-/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 4.2e-12; the
-/// constant had been 1.2e-10, fitted before the geometry's rate was raised to 6/rad).
+/// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 4.2e-12 where the
+/// model exceeds 1e-9, below which the tests' rounding allowance dominates; the constant
+/// had been 1.2e-10, ~30× that envelope).
 const TRUST_C_HIGH: f64 = 1.7e-11;
 /// The constant of [`geometry_envelope`]: the degree-8 constant the floor's least error
 /// was calibrated with (see `AreaIntegrand::least_error`), kept apart from the trust
