@@ -377,6 +377,15 @@ impl GeodesicCell {
         2.0 * (0.5 * self.largest_vertex_chord2().sqrt()).min(1.0).asin()
     }
 
+    /// The angle of the cell's longest boundary arc (radians).
+    pub(crate) fn longest_arc(&self) -> f64 {
+        let n = self.vertices.len();
+        let chord2 = (0..n)
+            .map(|k| (self.vertices[k] - self.vertices[(k + 1) % n]).norm_squared())
+            .fold(0.0, f64::max);
+        2.0 * (0.5 * chord2.sqrt()).min(1.0).asin()
+    }
+
     /// Whether a unit direction lies in the cell (closed, with a 1e-12 tolerance).
     pub fn contains(&self, u: &Vec3) -> bool {
         self.normals.iter().all(|n| n.dot(u) >= -1e-12)

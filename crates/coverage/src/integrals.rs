@@ -42,8 +42,8 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedRule, angle_of_chord, extent_range, fan_midpoint_reach, geometry_envelope, half_det,
-    integrate_arc, integrate_regions, kronrod_gauss_separately,
+    TrustedRule, extent_range, fan_midpoint_reach, geometry_envelope, half_det, integrate_arc,
+    integrate_regions, kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -686,8 +686,7 @@ fn integrate_with<F: FrozenDensity>(
             - (delta / r) * vec_at(&acc, B).transpose())
             / m_hat;
         let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / cell.arcs().len().max(1) as f64;
-        let longest2 = cell.arcs().map(|a| (a.start - a.end).norm_squared()).fold(0.0, f64::max);
-        let longest = angle_of_chord(longest2.sqrt());
+        let longest = cell.longest_arc();
         let all_trusted =
             f.trust_tol.is_some_and(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
         for nb in cell.neighbours() {
@@ -816,11 +815,9 @@ mod tests {
                     let d = crate::geometry::angle_between(cell.site(), &mid);
                     assert!(d <= reach * (1.0 + 1e-12), "N = {n}: midpoint at {d} > {reach}");
                 }
-                let longest2 =
-                    cell.arcs().map(|a| (a.start - a.end).norm_squared()).fold(0.0, f64::max);
+                let longest = cell.longest_arc();
                 for tol in [5e-9, 5e-7] {
                     cells_seen += 1;
-                    let longest = angle_of_chord(longest2.sqrt());
                     if Plan::a_priori_arcs(&features, cell.site(), size, longest, tol) {
                         arcs_decided += 1;
                         for arc in cell.arcs() {

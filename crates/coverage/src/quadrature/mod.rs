@@ -216,7 +216,7 @@ fn longest_chord2(points: &[Vec3]) -> f64 {
 }
 
 /// The angle of a chord of the unit sphere.
-pub(crate) fn angle_of_chord(chord: f64) -> f64 {
+fn angle_of_chord(chord: f64) -> f64 {
     2.0 * (0.5 * chord).min(1.0).asin()
 }
 
