@@ -10,9 +10,11 @@ use crate::geometry::Vec3;
 pub(crate) struct UnitGrid {
     dim: usize,
     inv_h: f64,
-    /// `start[b]..start[b+1]` index `order` for bin b.
+    /// `start[b]..start[b+1]` index `order` (and `sorted`) for bin b.
     start: Vec<u32>,
     order: Vec<u32>,
+    /// The sites in `order`'s order, so that a query reads them contiguously.
+    sorted: Vec<Vec3>,
 }
 
 impl UnitGrid {
@@ -37,11 +39,13 @@ impl UnitGrid {
             order[fill[k] as usize] = i as u32;
             fill[k] += 1;
         }
-        UnitGrid { dim, inv_h, start: count, order }
+        let sorted = order.iter().map(|&i| units[i as usize]).collect();
+        UnitGrid { dim, inv_h, start: count, order, sorted }
     }
 
     fn coord(dim: usize, inv_h: f64, x: f64) -> usize {
-        (((x + 1.0) * inv_h).floor().max(0.0) as usize).min(dim - 1)
+        // `as` truncates, which is the floor of a value ≥ 0 (and maps NaN to 0)
+        (((x + 1.0) * inv_h).max(0.0) as usize).min(dim - 1)
     }
 
     fn key(dim: usize, inv_h: f64, u: &Vec3) -> usize {
@@ -79,8 +83,8 @@ impl UnitGrid {
                 let row = (i * self.dim + j) * self.dim;
                 let (k0, k1) = (row + lo(u.z), row + hi(u.z));
                 let (s, e) = (self.start[k0] as usize, self.start[k1 + 1] as usize);
-                for &idx in &self.order[s..e] {
-                    let d2 = (units[idx as usize] - u).norm_squared();
+                for (&idx, v) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
+                    let d2 = (v - u).norm_squared();
                     if d2 > inner2 && d2 <= outer2 {
                         out.push((idx, d2));
                     }

@@ -7,7 +7,7 @@
 //! [`crate::cell`]): the result is exact, whatever the distribution. Cells and
 //! integrals are computed in parallel (rayon) when the `parallel` feature is on.
 
-use crate::cell::GeodesicCell;
+use crate::cell::{Clip, GeodesicCell, with_chart};
 use crate::density::Density;
 use crate::error::CoverageError;
 use crate::geometry::{Hemisphere, Vec3, tangent_part};
@@ -89,12 +89,17 @@ pub(crate) fn cell_from_grid(
     cell: &mut GeodesicCell,
 ) -> Result<f64, CoverageError> {
     let site = units[i];
-    cell.reset(i as u32, site);
-    // a per-thread buffer, taken (not borrowed) for the duration
-    let mut shell = SHELL.with(|s| s.take());
-    let result = grow_cell(grid, units, i, start, cell, &mut shell);
-    SHELL.with(|s| *s.borrow_mut() = shell);
-    result
+    SHELL.with_borrow_mut(|shell| {
+        let in_chart = with_chart(i as u32, site, |chart| {
+            let radius = grow_cell(grid, units, i, start, chart, shell)?;
+            Ok::<_, CoverageError>(chart.finish(cell).is_ok().then_some(radius))
+        })?;
+        if let Some(radius) = in_chart {
+            return Ok(radius);
+        }
+        cell.reset(i as u32, site); // too large for the chart: clip on the sphere
+        grow_cell(grid, units, i, start, cell, shell)
+    })
 }
 
 thread_local! {
@@ -102,12 +107,30 @@ thread_local! {
     static SHELL: std::cell::RefCell<Vec<(u32, f64)>> = std::cell::RefCell::default();
 }
 
+/// Sorts candidates nearest first, stably: an inlined insertion sort for the usual
+/// dozen (the library's sort calls its comparison out of line), the library's otherwise.
+fn sort_by_chord(shell: &mut [(u32, f64)]) {
+    if shell.len() > 32 {
+        shell.sort_by(|a, b| a.1.total_cmp(&b.1));
+        return;
+    }
+    for k in 1..shell.len() {
+        let item = shell[k];
+        let mut at = k;
+        while at > 0 && shell[at - 1].1.total_cmp(&item.1).is_gt() {
+            shell[at] = shell[at - 1];
+            at -= 1;
+        }
+        shell[at] = item;
+    }
+}
+
 fn grow_cell(
     grid: &UnitGrid,
     units: &[Vec3],
     i: usize,
     start: f64,
-    cell: &mut GeodesicCell,
+    cell: &mut impl Clip,
     shell: &mut Vec<(u32, f64)>,
 ) -> Result<f64, CoverageError> {
     let site = units[i];
@@ -115,7 +138,7 @@ fn grow_cell(
     loop {
         shell.clear();
         grid.shell(units, &site, inner, outer, shell);
-        shell.sort_by(|a, b| a.1.total_cmp(&b.1));
+        sort_by_chord(shell);
         let mut needed = cell.cutting_chord();
         for &(j, chord2) in shell.iter() {
             if chord2 > needed * needed {

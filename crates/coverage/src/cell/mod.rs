@@ -12,7 +12,14 @@
 //! The cell is complete once no other agent can cut it: an agent j cuts V_i only if
 //! ∠(u_i, u_j) < 2·R_i where R_i is the largest angle from u_i to a vertex
 //! ([`GeodesicCell::security_angle`]). The swarm path uses this to stop searching.
+//!
+//! Cells within 59.5° of their site (every cell of a swarm of more than a few agents)
+//! are clipped in the site's gnomonic chart instead, where bisectors are straight lines
+//! ([`gnomonic`]); the sphere's clip is the fallback for larger cells.
 
+mod gnomonic;
+
+pub(crate) use gnomonic::{GnomonicClip, with_chart};
 use serde::Serialize;
 
 use crate::error::CoverageError;
@@ -134,14 +141,12 @@ impl GeodesicCell {
         candidates
             .sort_by(|a, b| (a.1 - site).norm_squared().total_cmp(&(b.1 - site).norm_squared()));
         let mut cell = Self::hemisphere(agent, site);
-        let mut reach2 = f64::INFINITY;
-        for &(id, unit) in candidates.iter() {
-            if (unit - site).norm_squared() > reach2 {
-                break; // sorted: no farther candidate can cut the cell
-            }
-            if cell.clip(id, unit)? {
-                reach2 = cell.cutting_chord().powi(2);
-            }
+        let in_chart = with_chart(agent, site, |chart| {
+            clip_nearest_first(chart, &site, candidates)?;
+            Ok::<_, CoverageError>(chart.finish(&mut cell).is_ok())
+        })?;
+        if !in_chart {
+            clip_nearest_first(&mut cell, &site, candidates)?; // a large cell: on the sphere
         }
         Ok(cell)
     }
@@ -182,9 +187,7 @@ impl GeodesicCell {
 
     /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
     pub(crate) fn cutting_chord(&self) -> f64 {
-        // with c the largest vertex chord, c = 2 sin(R/2) and 2 sin R = 2c·√(1 − c²/4)
-        let c2 = self.largest_vertex_chord2();
-        if c2 >= 2.0 { 2.0 } else { 2.0 * (c2 * (1.0 - 0.25 * c2)).sqrt() * (1.0 + 1e-9) }
+        cutting_chord_of(self.largest_vertex_chord2())
     }
 
     /// max_v ‖v − u_i‖² over the vertices: the chord of R_i, squared.
@@ -398,6 +401,57 @@ impl GeodesicCell {
         }
         self.arcs().map(|arc| angle_to_arc(u, &arc)).fold(f64::INFINITY, f64::min)
     }
+}
+
+/// The chord of 2R from the chord² c² of R: c = 2 sin(R/2) and 2 sin R = 2c·√(1 − c²/4)
+/// (2 past 90°), with a margin for rounding.
+fn cutting_chord_of(c2: f64) -> f64 {
+    if c2 >= 2.0 { 2.0 } else { 2.0 * (c2 * (1.0 - 0.25 * c2)).sqrt() * (1.0 + 1e-9) }
+}
+
+/// A cell being clipped: on the sphere ([`GeodesicCell`]) or in a chart
+/// ([`GnomonicClip`]).
+pub(crate) trait Clip {
+    /// Clip by the bisector with agent `id` at unit direction `unit`; whether it cut.
+    fn clip(&mut self, id: u32, unit: Vec3) -> Result<bool, CoverageError>;
+    /// The chord beyond which no agent can cut the cell.
+    fn cutting_chord(&self) -> f64;
+}
+
+impl Clip for GeodesicCell {
+    fn clip(&mut self, id: u32, unit: Vec3) -> Result<bool, CoverageError> {
+        GeodesicCell::clip(self, id, unit)
+    }
+    fn cutting_chord(&self) -> f64 {
+        GeodesicCell::cutting_chord(self)
+    }
+}
+
+impl Clip for GnomonicClip {
+    fn clip(&mut self, id: u32, unit: Vec3) -> Result<bool, CoverageError> {
+        GnomonicClip::clip(self, id, unit)
+    }
+    fn cutting_chord(&self) -> f64 {
+        GnomonicClip::cutting_chord(self)
+    }
+}
+
+/// Clip by `candidates` (sorted nearest `site` first) until none left can cut.
+fn clip_nearest_first(
+    cell: &mut impl Clip,
+    site: &Vec3,
+    candidates: &[(u32, Vec3)],
+) -> Result<(), CoverageError> {
+    let mut reach2 = f64::INFINITY;
+    for &(id, unit) in candidates {
+        if (unit - site).norm_squared() > reach2 {
+            break; // sorted: no farther candidate can cut the cell
+        }
+        if cell.clip(id, unit)? {
+            reach2 = cell.cutting_chord().powi(2);
+        }
+    }
+    Ok(())
 }
 
 /// Solid angle of the spherical triangle (a, b, c) of unit vectors, positive when
