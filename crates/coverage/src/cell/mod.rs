@@ -15,7 +15,7 @@
 //!
 //! Cells within 59.5° of their site (every cell of a swarm of more than a few agents)
 //! are clipped in the site's gnomonic chart instead, where bisectors are straight lines
-//! ([`gnomonic`]); the sphere's clip is the fallback for larger cells.
+//! (the `gnomonic` module); the sphere's clip is the fallback for larger cells.
 
 mod gnomonic;
 
