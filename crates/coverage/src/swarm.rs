@@ -91,13 +91,14 @@ pub(crate) fn cell_from_grid(
     let site = units[i];
     SHELL.with_borrow_mut(|shell| {
         let in_chart = with_chart(i as u32, site, |chart| {
-            let radius = grow_cell(grid, units, i, start, chart, shell)?;
-            Ok::<_, CoverageError>(chart.finish(cell).is_ok().then_some(radius))
-        })?;
+            let radius = grow_cell(grid, units, i, start, chart, shell).ok()?;
+            chart.finish(cell).is_ok().then_some(radius)
+        });
         if let Some(radius) = in_chart {
             return Ok(radius);
         }
-        cell.reset(i as u32, site); // too large for the chart: clip on the sphere
+        // a large cell, or an error, which the sphere's clip reports in its own terms
+        cell.reset(i as u32, site);
         grow_cell(grid, units, i, start, cell, shell)
     })
 }

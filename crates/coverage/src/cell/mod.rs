@@ -142,11 +142,11 @@ impl GeodesicCell {
             .sort_by(|a, b| (a.1 - site).norm_squared().total_cmp(&(b.1 - site).norm_squared()));
         let mut cell = Self::hemisphere(agent, site);
         let in_chart = with_chart(agent, site, |chart| {
-            clip_nearest_first(chart, &site, candidates)?;
-            Ok::<_, CoverageError>(chart.finish(&mut cell).is_ok())
-        })?;
+            clip_nearest_first(chart, &site, candidates).is_ok() && chart.finish(&mut cell).is_ok()
+        });
         if !in_chart {
-            clip_nearest_first(&mut cell, &site, candidates)?; // a large cell: on the sphere
+            // a large cell, or an error, which the sphere's clip reports in its own terms
+            clip_nearest_first(&mut cell, &site, candidates)?;
         }
         Ok(cell)
     }
