@@ -232,6 +232,37 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     }
 }
 
+/// One rule of 12 nodes on two triangles, their last half-full chunks shared, added into
+/// a sink, for [`crate::simd::vectorized`].
+struct TrianglePairRule<'a, F, S> {
+    integrand: &'a AreaIntegrand<'a, F>,
+    rule: &'a RuleLanes,
+    tris: [&'a [Vec3; 3]; 2],
+    acc: &'a mut S,
+}
+
+impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
+    for TrianglePairRule<'_, F, S>
+{
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let f = self.integrand;
+        let [a, b] = self.tris;
+        let (half_a, half_b) = (half_det(a), half_det(b));
+        let full = self.rule.len / nodes::CHUNK;
+        for (tri, half) in [(a, half_a), (b, half_b)] {
+            for c in 0..full {
+                let chunk = nodes::Chunk::placed(self.rule, c, tri, half, f);
+                nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
+            }
+        }
+        let from = full * nodes::CHUNK;
+        let chunk = nodes::Chunk::placed_halves(self.rule, from, (a, half_a), (b, half_b), f);
+        nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
+    }
+}
+
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
     /// the Jacobian the sums are kept per lane pair over all the chunks
@@ -255,13 +286,24 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
             rule: R,
             acc: &mut S,
         ) {
-            for (k, tri) in tris.iter().enumerate() {
-                crate::simd::vectorized(TriangleRule {
-                    integrand: f,
-                    rule: rule(k),
-                    tri,
-                    acc: &mut *acc,
-                });
+            let mut k = 0;
+            while k < tris.len() {
+                let lanes = rule(k);
+                // two triangles of a 12-node rule share their half-full last chunks
+                let halves = lanes.len % nodes::CHUNK == nodes::CHUNK / 2;
+                if halves && k + 1 < tris.len() && std::ptr::eq(lanes, rule(k + 1)) {
+                    crate::simd::vectorized(TrianglePairRule {
+                        integrand: f,
+                        rule: lanes,
+                        tris: [&tris[k], &tris[k + 1]],
+                        acc: &mut *acc,
+                    });
+                    k += 2;
+                } else {
+                    let (integrand, tri, acc) = (f, &tris[k], &mut *acc);
+                    crate::simd::vectorized(TriangleRule { integrand, rule: lanes, tri, acc });
+                    k += 1;
+                }
             }
         }
         if self.parts.jacobian {
@@ -771,13 +813,16 @@ mod tests {
     /// arcs' bound trusts Gauss–Legendre 5, so does every arc's own plan: swarms of 20
     /// (split fans), 300 and 3,000 over hot spots from sharp to wide, with and without a
     /// floor, at two tolerances; and every triangle's midpoint is within the reach the
-    /// bounds were given. The bounds must also decide (both rules) in one cell of five,
-    /// or the path is dead (here they decide in none to half of the cells, by density).
+    /// bounds were given. Where they name Dunavant, a triangle's own plan may be
+    /// Gatermann (both trusted). The bounds must also decide (each rule) in one cell of
+    /// five, or the path is dead (here they decide in none to half of the cells, by
+    /// density).
     #[test]
     fn a_fan_rule_is_every_triangles_own_plan() {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut splits) = (0, 0, 0, 0, 0);
+        let (mut mids, mut highs_over_mids) = (0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
@@ -837,11 +882,12 @@ mod tests {
                         Plan::a_priori_fan(&features, cell.site(), reach, extent_range(&tris), tol);
                     let Some(rule) = fan else { continue };
                     decided += 1;
-                    if rule == TrustedRule::Low {
-                        lows += 1
-                    } else {
-                        highs += 1
+                    match rule {
+                        TrustedRule::Low => lows += 1,
+                        TrustedRule::Mid => mids += 1,
+                        TrustedRule::High => highs += 1,
                     }
+                    let mut any_mid = false;
                     for tri in &tris {
                         let own = Plan::a_priori(
                             &features,
@@ -850,16 +896,26 @@ mod tests {
                             Some(tol),
                             false,
                         );
-                        let expected = Plan { must_split: false, rule: Some(rule), arc: false };
+                        // Dunavant is named where some triangles would take Gatermann
+                        let as_own =
+                            if rule == TrustedRule::High && own.rule == Some(TrustedRule::Mid) {
+                                any_mid = true;
+                                TrustedRule::Mid
+                            } else {
+                                rule
+                            };
+                        let expected = Plan { must_split: false, rule: Some(as_own), arc: false };
                         assert_eq!(own, expected, "N = {n}, σ = {sigma}, tol {tol}");
                     }
+                    highs_over_mids += usize::from(any_mid);
                 }
             }
         }
         assert!(
-            lows > 0 && highs > 0 && 5 * decided > cells_seen && splits > 0,
-            "{lows} + {highs} of {cells_seen}, {splits} split fans"
+            lows > 0 && mids > 0 && highs > 0 && 5 * decided > cells_seen && splits > 0,
+            "{lows} + {mids} + {highs} of {cells_seen}, {splits} split fans"
         );
+        assert!(highs_over_mids > 0, "Dunavant is never named over Gatermann");
         assert!(
             5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
             "arcs decided in {arcs_decided} of {cells_seen}"
@@ -868,7 +924,8 @@ mod tests {
 
     /// The pass over trusted triangles (sums kept per lane pair across them) gives each
     /// column of the region path (one sum per triangle, then the regions' sum) to
-    /// rounding, with both rules, with and without the Jacobian's columns.
+    /// rounding, with the three rules (Gatermann's on two neighbouring triangles, which
+    /// share a chunk, and on one alone), with and without the Jacobian's columns.
     #[test]
     fn trusted_triangles_in_one_pass_equal_the_regions_sum() {
         let field = DensityField {
@@ -903,7 +960,12 @@ mod tests {
                 series_terms: Kernel::terms_for(cell.security_angle().sin().powi(2)),
                 floor: 0.0,
             };
-            let rule = |k: usize| if k.is_multiple_of(2) { &rules.low } else { &rules.high };
+            // Gatermann on triangles 1–2 (paired: their last half-chunks shared) and 5 (alone)
+            let rule = |k: usize| match k % 4 {
+                0 => &rules.low,
+                1 | 2 => &rules.mid,
+                _ => &rules.high,
+            };
             let one_pass = f.trusted_triangles(&tris, rule);
             let mut by_region = [0.0; AREA_K];
             for (k, tri) in tris.iter().enumerate() {

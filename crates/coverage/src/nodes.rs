@@ -185,16 +185,32 @@ impl Chunk {
         let len = rule.len.saturating_sub(from).min(CHUNK);
         let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len };
         let mut weights = [0.0; CHUNK];
-        let [a, b, t] = tri;
         for i in 0..CHUNK {
-            let k = (from + i).min(MAX_NODES - 1);
-            let (l0, l1, l2) = (rule.l0[k], rule.l1[k], rule.l2[k]);
-            let x = a.x * l0 + b.x * l1 + t.x * l2;
-            let y = a.y * l0 + b.y * l1 + t.y * l2;
-            let z = a.z * l0 + b.z * l1 + t.z * l2;
-            let inv = (x * x + y * y + z * z).sqrt().recip();
-            (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
-            weights[i] = rule.w[k] * half_det * inv * inv * inv;
+            place_node(rule, from + i, tri, half_det, &mut lanes, &mut weights, i);
+        }
+        let (phi, rate) = phi_of.sample(&lanes);
+        Chunk::weighted(&lanes, &weights, &phi, &rate)
+    }
+
+    /// The nodes of `rule` from `from` on, half a chunk of them on each of two
+    /// triangles (`first`, `second`, each with its half_det): the last, half-full chunks
+    /// of a 12-node rule on two triangles in one. The same arithmetic per node as
+    /// [`Chunk::placed`]; `from` + half a chunk must not pass the rule's end.
+    #[inline(always)]
+    pub fn placed_halves<D: LaneDensity>(
+        rule: &RuleLanes,
+        from: usize,
+        first: (&[Vec3; 3], f64),
+        second: (&[Vec3; 3], f64),
+        phi_of: &D,
+    ) -> Self {
+        debug_assert!(from + CHUNK / 2 <= rule.len);
+        let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len: CHUNK };
+        let mut weights = [0.0; CHUNK];
+        for i in 0..CHUNK / 2 {
+            place_node(rule, from + i, first.0, first.1, &mut lanes, &mut weights, i);
+            let j = i + CHUNK / 2;
+            place_node(rule, from + i, second.0, second.1, &mut lanes, &mut weights, j);
         }
         let (phi, rate) = phi_of.sample(&lanes);
         Chunk::weighted(&lanes, &weights, &phi, &rate)
@@ -251,6 +267,28 @@ impl Chunk {
         }
         out
     }
+}
+
+/// Node `k` of `rule` on `tri` (radially projected, weighted by the area element) into
+/// lane `i`: as [`crate::quadrature::RuleLanes::place`] computes it.
+#[inline(always)]
+fn place_node(
+    rule: &RuleLanes,
+    k: usize,
+    [a, b, t]: &[Vec3; 3],
+    half_det: f64,
+    lanes: &mut Lanes,
+    weights: &mut [f64; CHUNK],
+    i: usize,
+) {
+    let k = k.min(MAX_NODES - 1);
+    let (l0, l1, l2) = (rule.l0[k], rule.l1[k], rule.l2[k]);
+    let x = a.x * l0 + b.x * l1 + t.x * l2;
+    let y = a.y * l0 + b.y * l1 + t.y * l2;
+    let z = a.z * l0 + b.z * l1 + t.z * l2;
+    let inv = (x * x + y * y + z * z).sqrt().recip();
+    (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
+    weights[i] = rule.w[k] * half_det * inv * inv * inv;
 }
 
 #[derive(Debug, Default)]

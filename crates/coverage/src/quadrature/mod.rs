@@ -7,10 +7,12 @@
 //!
 //! * **A priori.** Where the integrand's smoothness is known (the density's hot spots,
 //!   see `Smoothness`), a single rule is used when its measured error model is
-//!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 16-point
-//!   degree-8 rule of Dunavant (1985) (`TrustedRule`); Gauss–Legendre 5 on arcs. A cell's
-//!   fan of triangles is planned at once where bounds of their models over the fan name
-//!   every triangle's rule (`Plan::a_priori_fan`).
+//!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 12-point
+//!   degree-7 rule of Gatermann (1988), else the 16-point degree-8 rule of Dunavant (1985)
+//!   (`TrustedRule`); Gauss–Legendre 5 on arcs. A cell's fan of triangles is planned at
+//!   once where bounds of their models over the fan name every triangle's rule
+//!   (`Plan::a_priori_fan`). Two neighbouring triangles under Gatermann's rule share the
+//!   last, half-full chunk of their nodes.
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
 //!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
 //!   share of the tolerance are split in four at the edge midpoints (exactly tiling the

@@ -77,9 +77,11 @@ impl Plan {
     /// feature's share is. Its upper bound over the triangles takes the largest extent,
     /// the farthest distance for the slope and the nearest for the share and the
     /// resolution test; its lower bound the other ends. `Some(Low)`: the upper bound
-    /// trusts Radon, so each triangle's own model does. `Some(High)`: the upper bound
-    /// trusts Dunavant and the lower bound does not trust Radon. `None` (a feature
-    /// may be unresolved, or the bounds do not decide): plan each triangle.
+    /// trusts Radon, so each triangle's own model does. `Some(Mid)` or `Some(High)`: the
+    /// cheapest rule both bounds trust, when it is the same, and `Some(High)` too when
+    /// the lower bound trusts Gatermann: every triangle trusts Dunavant then, though some
+    /// would Gatermann. `None` (a feature may be unresolved, or the bounds do not
+    /// decide): plan each triangle.
     pub(crate) fn a_priori_fan(
         features: &[DensityFeature],
         site: &Vec3,
@@ -98,11 +100,16 @@ impl Plan {
         if upper.unresolved {
             return None;
         }
-        match TrustedRule::for_region(&upper, tol)? {
-            TrustedRule::Low => Some(TrustedRule::Low),
-            TrustedRule::High => {
-                (TrustedRule::Low.model(&lower) > tol).then_some(TrustedRule::High)
-            }
+        // each triangle's model lies between the bounds', rule by rule: where both name
+        // the same cheapest rule, so does every triangle
+        let rule = TrustedRule::for_region(&upper, tol)?;
+        match TrustedRule::for_region(&lower, tol) {
+            Some(lower) if lower == rule => Some(rule),
+            // every triangle trusts Dunavant, some Gatermann: planning each to find which
+            // would cost more than the few nodes it could save (12 against 16, and only
+            // where two neighbouring triangles pair up)
+            Some(TrustedRule::Mid) if rule == TrustedRule::High => Some(rule),
+            _ => None,
         }
     }
 }
@@ -157,12 +164,19 @@ pub(crate) const PLAN_LANES: usize = 8;
 /// distance and region size (`tests::trusted_rules_stay_within_their_error_model`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum TrustedRule {
+    /// Radon's degree-5 rule, 7 points.
     Low,
+    /// Gatermann's degree-7 rule, 12 points.
+    Mid,
+    /// Dunavant's degree-8 rule, 16 points.
     High,
 }
 
 /// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 7.1e-7, as below).
 const TRUST_C_LOW: f64 = 2.8e-6;
+/// Error model of Gatermann's degree-7 rule: C₇ ρ⁸ (measured envelope 3.9e-10, as
+/// below).
+const TRUST_C_MID: f64 = 1.6e-9;
 /// Error model of Dunavant's degree-8 rule: C₈ ρ⁹ (measured envelope 4.2e-12 where the
 /// model exceeds 1e-9, below which the tests' rounding allowance dominates; the constant
 /// had been 1.2e-10, ~30× that envelope).
@@ -183,14 +197,17 @@ const GEOMETRY_RATE: f64 = 6.0;
 impl TrustedRule {
     /// The cheapest rule whose error model is within `tol` on a region.
     pub(crate) fn for_region(smoothness: &Smoothness, tol: f64) -> Option<Self> {
-        [TrustedRule::Low, TrustedRule::High].into_iter().find(|r| r.model(smoothness) <= tol)
+        [TrustedRule::Low, TrustedRule::Mid, TrustedRule::High]
+            .into_iter()
+            .find(|r| r.model(smoothness) <= tol)
     }
 
     /// The modelled relative error of this rule on a region.
     fn model(self, smoothness: &Smoothness) -> f64 {
         match self {
             TrustedRule::Low => TRUST_C_LOW * smoothness.power(0),
-            TrustedRule::High => TRUST_C_HIGH * smoothness.power(1),
+            TrustedRule::Mid => TRUST_C_MID * smoothness.power(1),
+            TrustedRule::High => TRUST_C_HIGH * smoothness.power(2),
         }
     }
 }
@@ -201,14 +218,15 @@ const TRUST_C_ARC: f64 = 1.6e-12;
 
 /// Whether Gauss–Legendre 5 meets `tol` (relative) on an arc.
 pub(crate) fn trusted_arc(smoothness: &Smoothness, tol: f64) -> bool {
-    TRUST_C_ARC * smoothness.power(2) <= tol
+    TRUST_C_ARC * smoothness.power(3) <= tol
 }
 
 /// Beyond this angular distance from a feature (radians) the model is not used.
 const NEAR_ANTIPODE: f64 = 2.5;
 
-/// Exponents n = d + 1 of the models: Radon 5, Dunavant 8, Gauss–Legendre 5 (degree 9).
-const MODEL_EXPONENTS: [i32; 3] = [6, 9, 10];
+/// Exponents n = d + 1 of the models: Radon 5, Gatermann 7, Dunavant 8, Gauss–Legendre 5
+/// (degree 9).
+const MODEL_EXPONENTS: [i32; 4] = [6, 8, 9, 10];
 
 /// What the a-priori error model sees of a region: the extent times the fastest rate
 /// of change of ln(integrand) there (ρ, see [`Smoothness::of`]), and, where a floor
@@ -218,7 +236,7 @@ pub(crate) struct Smoothness {
     /// ρ = size · max_k √(G² + rate_k²) (size · G without features).
     pub ratio: f64,
     /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
-    shared: [f64; 3],
+    shared: [f64; 4],
     /// Near a feature it cannot resolve: more than 1.5 widths across (the 16-point
     /// rule's nodes are ~size/4 apart) within size + 6 widths of the feature's centre.
     pub unresolved: bool,
@@ -260,7 +278,7 @@ impl Smoothness {
     ) -> [Smoothness; PLAN_LANES] {
         debug_assert!(tris.len() <= PLAN_LANES && sizes.len() == tris.len());
         let mut mids = [Vec3::zeros(); PLAN_LANES];
-        let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 3], unresolved: false }; PLAN_LANES];
+        let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 4], unresolved: false }; PLAN_LANES];
         for ((tri, size), (mid, s)) in tris.iter().zip(sizes).zip(mids.iter_mut().zip(&mut out)) {
             (*mid, *s) = Smoothness::geometry(tri, *size);
         }
@@ -453,9 +471,9 @@ mod tests {
     fn trusted_rules_stay_within_their_error_model() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let rules = Rules::get();
-        let mut worst = [0.0f64; 2];
-        let mut shared_worst = [0.0f64; 2];
-        let mut shared_count = [0usize; 2];
+        let mut worst = [0.0f64; 3];
+        let mut shared_worst = [0.0f64; 3];
+        let mut shared_count = [0usize; 3];
         for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
@@ -491,10 +509,13 @@ mod tests {
                         }
                         let smoothness = Smoothness::of(&[feature], &tri, size);
                         let rho = smoothness.ratio;
-                        for (k, (rule, trusted)) in
-                            [(&rules.low, TrustedRule::Low), (&rules.high, TrustedRule::High)]
-                                .into_iter()
-                                .enumerate()
+                        for (k, (rule, trusted)) in [
+                            (&rules.low, TrustedRule::Low),
+                            (&rules.mid, TrustedRule::Mid),
+                            (&rules.high, TrustedRule::High),
+                        ]
+                        .into_iter()
+                        .enumerate()
                         {
                             let v = apply_rule(rule, &tri, &f);
                             let err = (0..4).map(|c| (v[c] - exact[c]).abs()).fold(0.0, f64::max)
@@ -571,7 +592,7 @@ mod tests {
                             DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
                         let smoothness = Smoothness::of(&[feature], &[a, b], h);
                         let rho = smoothness.ratio;
-                        let allowed = TRUST_C_ARC * smoothness.power(2) + 1e-11;
+                        let allowed = TRUST_C_ARC * smoothness.power(3) + 1e-11;
                         worst = worst.max(err / allowed);
                         assert!(
                             err <= allowed,

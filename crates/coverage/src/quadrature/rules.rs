@@ -1,5 +1,6 @@
-//! The fixed rules: Dunavant's degree-8 and Radon's degree-5 rules on triangles (as
-//! structure-of-arrays lanes), Gauss–Kronrod 3/7 and 7/15 and Gauss–Legendre 5 on arcs.
+//! The fixed rules: Dunavant's degree-8, Gatermann's degree-7 and Radon's degree-5 rules
+//! on triangles (as structure-of-arrays lanes), Gauss–Kronrod 3/7 and 7/15 and
+//! Gauss–Legendre 5 on arcs.
 
 use crate::geometry::Vec3;
 
@@ -33,6 +34,31 @@ fn dunavant8() -> Vec<Node> {
         0.027_230_314_174_435,
         &mut n,
     );
+    n
+}
+
+/// The rotations (a, b, c), (b, c, a), (c, a, b) of a barycentric point, c = 1 − a − b.
+fn rotations(a: f64, b: f64, w: f64, out: &mut Vec<Node>) {
+    let c = 1.0 - a - b;
+    for l in [[a, b, c], [b, c, a], [c, a, b]] {
+        out.push((l, w));
+    }
+}
+
+/// Gatermann's degree-7 rule, 12 points (the fewest for degree 7; rotationally
+/// symmetric, positive weights, interior points): K. Gatermann, "The construction of
+/// symmetric cubature formulas for the square and the triangle", Computing 40 (1988)
+/// 229–240, with the values quadpy lists (its moments of degree ≤ 7 exact to 2e-14).
+fn gatermann7() -> Vec<Node> {
+    let mut n = Vec::with_capacity(12);
+    for (w, a, b) in [
+        (0.026_517_028_157_434_5, 0.062_382_265_094_390_84, 0.067_517_867_073_924_36),
+        (0.043_881_408_714_448_11, 0.055_225_456_656_92, 0.321_502_493_852_015_6),
+        (0.028_775_042_784_975_28, 0.034_324_302_945_094_88, 0.660_949_196_186_798),
+        (0.067_493_187_009_808_79, 0.515_842_334_353_6, 0.277_716_166_976_405),
+    ] {
+        rotations(a, b, 2.0 * w, &mut n);
+    }
     n
 }
 
@@ -74,6 +100,7 @@ pub(super) const SHORT_ARC: f64 = 0.5;
 #[derive(Debug, Clone)]
 pub(crate) struct Rules {
     pub(crate) high: RuleLanes,
+    pub(crate) mid: RuleLanes,
     pub(crate) low: RuleLanes,
 }
 
@@ -82,6 +109,7 @@ impl Rules {
         static RULES: std::sync::OnceLock<Rules> = std::sync::OnceLock::new();
         RULES.get_or_init(|| Rules {
             high: RuleLanes::new(&dunavant8()),
+            mid: RuleLanes::new(&gatermann7()),
             low: RuleLanes::new(&radon5()),
         })
     }
@@ -90,6 +118,7 @@ impl Rules {
     pub(crate) fn trusted(&self, rule: super::TrustedRule) -> &RuleLanes {
         match rule {
             super::TrustedRule::Low => &self.low,
+            super::TrustedRule::Mid => &self.mid,
             super::TrustedRule::High => &self.high,
         }
     }
@@ -178,6 +207,12 @@ mod tests {
     #[test]
     fn dunavant8_is_exact_to_degree_8() {
         check_degree(&dunavant8(), 8);
+    }
+
+    #[test]
+    fn gatermann7_is_exact_to_degree_7() {
+        check_degree(&gatermann7(), 7);
+        assert!(gatermann7().iter().all(|(l, w)| *w > 0.0 && l.iter().all(|x| *x > 0.0)));
     }
 
     #[test]
