@@ -10,7 +10,8 @@
 //! (u + x e₁ + y e₂)/s.
 //!
 //! The chart covers only the open hemisphere around u, so the clip starts from a square
-//! whose corners lie 59.5° from u: any two of its points are under 120° apart, so every
+//! whose sides lie 50.2° and corners 59.5° from u: any two of its points are under 120°
+//! apart, so every
 //! arc is a unique minor arc ([`super::MAX_ARC`]). A cell that still touches that square
 //! at the end reaches beyond it (few agents): the caller clips on the sphere instead.
 //! So does a cell with more sides than the fixed-size buffers hold.

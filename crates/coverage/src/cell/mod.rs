@@ -13,9 +13,10 @@
 //! ∠(u_i, u_j) < 2·R_i where R_i is the largest angle from u_i to a vertex
 //! ([`GeodesicCell::security_angle`]). The swarm path uses this to stop searching.
 //!
-//! Cells within 59.5° of their site (every cell of a swarm of more than a few agents)
-//! are clipped in the site's gnomonic chart instead, where bisectors are straight lines
-//! (the `gnomonic` module); the sphere's clip is the fallback for larger cells.
+//! Cells that fit in a square around their site in its gnomonic chart (every cell within
+//! 50° of its site: every cell of a swarm of more than a few agents) are clipped in that
+//! chart instead, where bisectors are straight lines (the `gnomonic` module); the
+//! sphere's clip is the fallback for larger cells.
 
 mod gnomonic;
 
