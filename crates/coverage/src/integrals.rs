@@ -267,9 +267,10 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
     /// the Jacobian the sums are kept per lane pair over all the chunks
     /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
-    /// memory) each chunk is summed at once. One vectorized call per triangle: one call
-    /// looping over the triangles compiled to slower code (13 % more profile samples on
-    /// a scale-10000 step).
+    /// memory) each chunk is summed at once. One vectorized call per triangle, or per
+    /// pair of neighbouring triangles under a 12-node rule, which share their last
+    /// half-full chunk: one call looping over the triangles compiled to slower code
+    /// (13 % more profile samples on a scale-10000 step).
     fn trusted_triangles<'r>(
         &self,
         tris: &[[Vec3; 3]],
