@@ -228,7 +228,9 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        self.integrand.triangle_in_lanes(self.rule, self.tri, self.acc);
+        let (rule, tri) = (self.rule, self.tri);
+        let chunks = rule.len.div_ceil(nodes::CHUNK);
+        self.integrand.triangle_in_lanes(rule, (tri, half_det(tri)), chunks, self.acc);
     }
 }
 
@@ -247,19 +249,13 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        let f = self.integrand;
-        let [a, b] = self.tris;
-        let (half_a, half_b) = (half_det(a), half_det(b));
-        let full = self.rule.len / nodes::CHUNK;
-        for (tri, half) in [(a, half_a), (b, half_b)] {
-            for c in 0..full {
-                let chunk = nodes::Chunk::placed(self.rule, c, tri, half, f);
-                nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
-            }
-        }
-        let from = full * nodes::CHUNK;
-        let chunk = nodes::Chunk::placed_halves(self.rule, from, (a, half_a), (b, half_b), f);
-        nodes::accumulate_area(&chunk, &f.site, f.series_terms, f.parts, self.acc);
+        let (f, rule) = (self.integrand, self.rule);
+        let [a, b] = self.tris.map(|tri| (tri, half_det(tri)));
+        let full = rule.len / nodes::CHUNK;
+        f.triangle_in_lanes(rule, a, full, self.acc);
+        f.triangle_in_lanes(rule, b, full, self.acc);
+        let halves = nodes::Chunk::placed_halves(rule, full * nodes::CHUNK, a, b, f);
+        f.add_chunk(&halves, self.acc);
     }
 }
 
@@ -327,19 +323,25 @@ impl<F: FrozenDensity> nodes::LaneDensity for AreaIntegrand<'_, F> {
 }
 
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
-    /// `acc +=` `rule` on `tri`, its nodes placed in lanes.
+    /// `acc +=` the first `chunks` chunks of `rule` on `tri` (with its half_det), its
+    /// nodes placed in lanes.
     #[inline(always)]
     fn triangle_in_lanes<S: nodes::ColumnSink<AREA_K>>(
         &self,
         rule: &RuleLanes,
-        tri: &[Vec3; 3],
+        (tri, half_det): (&[Vec3; 3], f64),
+        chunks: usize,
         acc: &mut S,
     ) {
-        let half_det = half_det(tri);
-        for c in 0..rule.len.div_ceil(nodes::CHUNK) {
-            let chunk = nodes::Chunk::placed(rule, c, tri, half_det, self);
-            nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
+        for c in 0..chunks {
+            self.add_chunk(&nodes::Chunk::placed(rule, c, tri, half_det, self), acc);
         }
+    }
+
+    /// `acc +=` the area integrand over one chunk of placed nodes.
+    #[inline(always)]
+    fn add_chunk<S: nodes::ColumnSink<AREA_K>>(&self, chunk: &nodes::Chunk, acc: &mut S) {
+        nodes::accumulate_area(chunk, &self.site, self.series_terms, self.parts, acc);
     }
 }
 
