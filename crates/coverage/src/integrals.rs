@@ -357,7 +357,6 @@ fn lane_weights(weights: &[f64]) -> [f64; nodes::CHUNK] {
 
 struct ArcIntegrand<'a, F> {
     site: Vec3,
-    neighbour: Vec3,
     density: &'a F,
     ln_scale: f64,
     features: &'a [DensityFeature],
@@ -432,12 +431,12 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
     #[inline(always)]
     fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
-        let (site, neighbour, terms) = (&self.site, &self.neighbour, self.series_terms);
+        let (site, terms) = (&self.site, self.series_terms);
         for (us, weights) in us.chunks(nodes::CHUNK).zip(weights.chunks(nodes::CHUNK)) {
             let lanes = Lanes::load(us);
             let (phi, unused) = self.density.sample_lanes(&lanes, self.ln_scale, false);
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &unused);
-            nodes::accumulate_arc(&chunk, site, neighbour, terms, self.exact, acc);
+            nodes::accumulate_arc(&chunk, site, terms, self.exact, acc);
         }
     }
 }
@@ -459,26 +458,82 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcRule<'_, '_, F> {
     #[inline(always)]
     fn run(self) {
         let (f, c) = (self.integrand, self.chord);
-        let (a, step) = (c.a, c.step);
         let len = GL5.len();
         let mut lanes =
             Lanes { x: [0.0; nodes::CHUNK], y: [0.0; nodes::CHUNK], z: [1.0; nodes::CHUNK], len };
         let mut weights = [0.0; nodes::CHUNK];
         for i in 0..nodes::CHUNK {
-            let (x, w) = GL5[i.min(len - 1)];
-            let s = self.mid + self.half * x;
-            let (px, py, pz) = (a.x + step.x * s, a.y + step.y * s, a.z + step.z * s);
-            let n2 = px * px + py * py + pz * pz;
-            let norm = n2.sqrt();
-            let inside = i < len;
-            lanes.x[i] = if inside { px / norm } else { 0.0 };
-            lanes.y[i] = if inside { py / norm } else { 0.0 };
-            lanes.z[i] = if inside { pz / norm } else { 1.0 };
-            weights[i] = w * (self.half * c.rate / n2);
+            let node = GL5[i.min(len - 1)];
+            place_arc_node(c, (self.mid, self.half), node, (&mut lanes, &mut weights), i);
         }
         let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
         let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
-        nodes::accumulate_arc(&chunk, &f.site, &f.neighbour, f.series_terms, f.exact, self.acc);
+        nodes::accumulate_arc(&chunk, &f.site, f.series_terms, f.exact, self.acc);
+    }
+}
+
+/// Node x (weight w) of Gauss–Legendre on the segment mid ± half of `chord` into lane
+/// `i`, with [`Chord::node`]'s arithmetic; a lane past `lanes.len` holds +z.
+#[inline(always)]
+fn place_arc_node(
+    c: &Chord,
+    (mid, half): (f64, f64),
+    (x, w): (f64, f64),
+    (lanes, weights): (&mut Lanes, &mut [f64; nodes::CHUNK]),
+    i: usize,
+) {
+    let s = mid + half * x;
+    let (px, py, pz) = (c.a.x + c.step.x * s, c.a.y + c.step.y * s, c.a.z + c.step.z * s);
+    let n2 = px * px + py * py + pz * pz;
+    let norm = n2.sqrt();
+    let inside = i < lanes.len;
+    lanes.x[i] = if inside { px / norm } else { 0.0 };
+    lanes.y[i] = if inside { py / norm } else { 0.0 };
+    lanes.z[i] = if inside { pz / norm } else { 1.0 };
+    weights[i] = w * (half * c.rate / n2);
+}
+
+/// Gauss–Legendre 5 on whole arcs (`chords`), their nodes packed a chunk at a time
+/// across arcs (the arc integrand does not depend on the neighbour, see
+/// [`nodes::ARC_K`]), each arc's sum added to `sums` (one per arc), for
+/// [`crate::simd::vectorized`]. Each node as [`ArcRule`] places it.
+struct PackedArcs<'a, 'b, F> {
+    integrand: &'a ArcIntegrand<'b, F>,
+    chords: &'a [Chord],
+    sums: &'a mut [[f64; ARC_K]],
+}
+
+impl<F: FrozenDensity> crate::simd::NodeWork for PackedArcs<'_, '_, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let f = self.integrand;
+        let total = self.chords.len() * GL5.len();
+        for from in (0..total).step_by(nodes::CHUNK) {
+            let len = (total - from).min(nodes::CHUNK);
+            let mut lanes = Lanes {
+                x: [0.0; nodes::CHUNK],
+                y: [0.0; nodes::CHUNK],
+                z: [1.0; nodes::CHUNK],
+                len,
+            };
+            let mut weights = [0.0; nodes::CHUNK];
+            for i in 0..nodes::CHUNK {
+                let node = (from + i).min(total - 1);
+                let c = &self.chords[node / GL5.len()];
+                let x_w = GL5[node % GL5.len()];
+                place_arc_node(c, (0.5, 0.5), x_w, (&mut lanes, &mut weights), i);
+            }
+            let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+            let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
+            let columns = nodes::arc_lanes(&chunk, &f.site, f.series_terms, f.exact);
+            for i in 0..len {
+                let sum = &mut self.sums[(from + i) / GL5.len()];
+                for (a, column) in sum.iter_mut().zip(&columns) {
+                    *a += column[i];
+                }
+            }
+        }
     }
 }
 
@@ -515,7 +570,6 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
             (&kronrod, self.kronrod),
             (&gauss, self.gauss),
             &f.site,
-            &f.neighbour,
             f.series_terms,
             f.exact,
         );
@@ -583,6 +637,11 @@ struct CellScratch {
     plans: Vec<(f64, Plan)>,
     regions: Vec<Region<AREA_K>>,
     refinement: Refinement,
+    /// A cell's neighbour arcs under Gauss–Legendre 5, with their neighbour's index
+    /// and sums ([`PackedArcs`]).
+    arcs: Vec<Chord>,
+    arc_owners: Vec<usize>,
+    arc_sums: Vec<[f64; ARC_K]>,
 }
 
 thread_local! {
@@ -646,7 +705,8 @@ fn integrate_with<F: FrozenDensity>(
 ) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let CellScratch { features, triangles, plans, regions, refinement } = scratch;
+    let CellScratch { features, triangles, plans, regions, refinement, arcs, arc_owners, arc_sums } =
+        scratch;
     let ln_scale = density.scale_and_features(cell, features);
     let features = &features[..];
     let size = cell.security_angle().max(1e-12);
@@ -734,30 +794,56 @@ fn integrate_with<F: FrozenDensity>(
         let longest = cell.longest_arc();
         let all_trusted =
             f.trust_tol.is_some_and(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
-        for nb in cell.neighbours() {
-            let g = ArcIntegrand {
-                site,
-                neighbour: nb.unit,
-                density,
-                ln_scale,
-                features,
-                trust_tol: f.trust_tol,
-                all_trusted,
-                series_terms: f.series_terms,
-                exact: f.parts.exact,
-            };
+        let g = ArcIntegrand {
+            site,
+            density,
+            ln_scale,
+            features,
+            trust_tol: f.trust_tol,
+            all_trusted,
+            series_terms: f.series_terms,
+            exact: f.parts.exact,
+        };
+        if all_trusted {
+            // every arc whole under Gauss–Legendre 5: their nodes packed densely
+            arcs.clear();
+            arc_owners.clear();
+            for (k, nb) in cell.neighbours().iter().enumerate() {
+                for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
+                    arcs.push(Chord::between(&arc.start, &arc.end));
+                    arc_owners.push(k);
+                }
+            }
+            arc_sums.clear();
+            arc_sums.resize(arcs.len(), [0.0; ARC_K]);
+            crate::simd::vectorized(PackedArcs { integrand: &g, chords: arcs, sums: arc_sums });
+        }
+        for (k, nb) in cell.neighbours().iter().enumerate() {
             let mut sum = [0.0; ARC_K];
-            for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
-                let v =
-                    integrate_arc(&arc.start, &arc.end, &g, arc_budget * nb.chord, cfg.max_depth);
-                for (a, x) in sum.iter_mut().zip(v) {
-                    *a += x;
+            if all_trusted {
+                for (owner, arc_sum) in arc_owners.iter().zip(arc_sums.iter()) {
+                    if *owner == k {
+                        for (a, x) in sum.iter_mut().zip(arc_sum) {
+                            *a += x;
+                        }
+                    }
+                }
+            } else {
+                for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
+                    let budget = arc_budget * nb.chord;
+                    let v = integrate_arc(&arc.start, &arc.end, &g, budget, cfg.max_depth);
+                    for (a, x) in sum.iter_mut().zip(v) {
+                        *a += x;
+                    }
                 }
             }
             let gi = sym_matrix(&sum[0..6]);
             let bi = vec_at(&sum, 6);
-            let gj = Mat3::from_row_slice(&sum[9..18]);
-            let bj = vec_at(&sum, 18);
+            // the neighbour's columns from the cell's own (see `nodes::ARC_K`):
+            // Σ kφ v (P_j u)ᵀ = G_i + b_i (site − n_j)ᵀ, Σ hφ P_j u = b_i + (Σ hφ s)(site − n_j)
+            let toward = site - nb.unit;
+            let gj = gi + bi * toward.transpose();
+            let bj = bi + toward * sum[9];
             let inv = 1.0 / (m_hat * nb.chord);
             dc_dp_self += (gi - (delta / r) * bi.transpose()) * inv;
             dc_dp_neighbours.push((nb.id, -(gj - (delta / r) * bj.transpose()) * inv));
@@ -1007,7 +1093,6 @@ mod tests {
             for trust_tol in [None, Some(5e-9)] {
                 let g = ArcIntegrand {
                     site,
-                    neighbour: Spherical { polar: 0.7, azimuth: 0.1 * k as f64 }.unit(),
                     density: &density,
                     ln_scale: 0.0,
                     features: &[],
@@ -1031,5 +1116,103 @@ mod tests {
                 assert!(integrate_arc(&nan, &b, &g, 1e-9, 3).iter().all(|x| x.is_nan()));
             }
         }
+    }
+
+    /// Arcs packed across chunks ([`PackedArcs`]) give each arc's own Gauss–Legendre 5
+    /// sum (the same nodes and weights, summed in another order), whatever the number of
+    /// arcs (their 5 nodes straddle the chunks of 8 differently).
+    #[test]
+    fn packed_arcs_give_each_arcs_own_sum() {
+        let field = DensityField {
+            floor: 0.05,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 2.2, 10.0)],
+        };
+        let density = field.freeze(8.0, 0.0);
+        let site = Spherical { polar: 0.55, azimuth: 0.05 }.unit();
+        let g = ArcIntegrand {
+            site,
+            density: &density,
+            ln_scale: 0.0,
+            features: &[],
+            trust_tol: Some(5e-9),
+            all_trusted: true,
+            series_terms: Kernel::terms_for(0.1),
+            exact: false,
+        };
+        let mut rnd = crate::testing::uniform(0x1234_5678_9abc_def1);
+        for count in 1..=9 {
+            let ends: Vec<(Vec3, Vec3)> = (0..count)
+                .map(|_| {
+                    let mut at = || Spherical { polar: 0.4 + 0.3 * rnd(), azimuth: rnd() - 0.5 };
+                    (at().unit(), at().unit())
+                })
+                .collect();
+            let chords: Vec<Chord> = ends.iter().map(|(a, b)| Chord::between(a, b)).collect();
+            let mut sums = vec![[0.0; ARC_K]; count];
+            crate::simd::vectorized(PackedArcs { integrand: &g, chords: &chords, sums: &mut sums });
+            for ((a, b), packed) in ends.iter().zip(&sums) {
+                let alone = integrate_arc(a, b, &g, 1e-9, 10);
+                let scale = alone.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for (p, q) in packed.iter().zip(&alone) {
+                    assert!((p - q).abs() <= 1e-14 * scale, "{count} arcs: {p:e} against {q:e}");
+                }
+                assert!(packed[0] != 0.0);
+            }
+        }
+    }
+
+    /// On a bisector the neighbour's columns, built from the cell's own with
+    /// site − n_j (see [`nodes::ARC_K`]), are kφ v (P_j u)ᵀ and hφ P_j u summed node by
+    /// node.
+    #[test]
+    fn the_neighbours_arc_columns_follow_from_the_cells_own() {
+        let field = DensityField {
+            floor: 0.0,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.1 }, 2.2, 10.0)],
+        };
+        let density = field.freeze(8.0, 0.0);
+        let site = Spherical { polar: 0.5, azimuth: 0.0 }.unit();
+        let neighbour = Spherical { polar: 0.62, azimuth: 0.15 }.unit();
+        // two points of the bisector plane (normal site − n_j), on the sphere
+        let normal = (site - neighbour).normalize();
+        let mid = (site + neighbour).normalize();
+        let along = normal.cross(&mid);
+        let (a, b) = ((mid + along * 0.08).normalize(), (mid - along * 0.06).normalize());
+        let g = ArcIntegrand {
+            site,
+            density: &density,
+            ln_scale: 0.0,
+            features: &[],
+            trust_tol: None,
+            all_trusted: false,
+            series_terms: Kernel::terms_for(0.1),
+            exact: false,
+        };
+        let sum = integrate_arc(&a, &b, &g, 1e-13, 12);
+        let (gi, bi) = (sym_matrix(&sum[0..6]), vec_at(&sum, 6));
+        let toward = site - neighbour;
+        let (gj, bj) = (gi + bi * toward.transpose(), bi + toward * sum[9]);
+        // the direct sums, by Gauss–Legendre on many nodes of the same arc
+        let (mut gj_direct, mut bj_direct) = (Mat3::zeros(), Vec3::zeros());
+        let chord = Chord::between(&a, &b);
+        let nodes = 400;
+        for k in 0..nodes {
+            let (mid_s, half) = ((k as f64 + 0.5) / nodes as f64, 0.5 / nodes as f64);
+            for (x, w) in GL5 {
+                let (u, jac) = chord.node(mid_s, half, x);
+                let s = u.dot(&site);
+                let v = u - site * s;
+                let kern = Kernel::new(s, v.norm());
+                let phi = density.sample(&u, 0.0).value * w * jac;
+                let pu = u - neighbour * u.dot(&neighbour);
+                gj_direct += v * pu.transpose() * (kern.k * phi);
+                bj_direct += pu * (s * kern.k * phi);
+            }
+        }
+        let scale = gi.abs().max();
+        assert!((gj - gj_direct).abs().max() <= 1e-11 * scale, "{gj} against {gj_direct}");
+        assert!((bj - bj_direct).abs().max() <= 1e-11 * scale, "{bj} against {bj_direct}");
+        // and they differ from the cell's own blocks (the test sees the neighbour)
+        assert!((gj - gi).abs().max() > 1e-3 * scale);
     }
 }

@@ -389,22 +389,24 @@ fn area_columns<const JACOBIAN: bool, S: ColumnSink<AREA_K>>(
     acc.add_lanes(lane, used);
 }
 
-/// Columns of the arc integrand shared with a neighbour j.
-pub(crate) const ARC_K: usize = 21;
+/// Columns of the arc integrand on the bisector shared with a neighbour j: kφ vvᵀ (6,
+/// symmetric), hφ v and hφ s. On the bisector u·n_j = u·site = s, so the tangent part
+/// at the neighbour is P_j u = u − s n_j = v + s (site − n_j), and the neighbour's
+/// columns of eqs 22–23, kφ v (P_j u)ᵀ and hφ P_j u, are these three sums combined with
+/// site − n_j once per arc (see `integrals`): the lanes need not know the neighbour.
+pub(crate) const ARC_K: usize = 10;
 
-/// `acc +=` the arc integrand summed over one chunk, with P_j u the tangent part at the
-/// neighbour's unit vector: kφ vvᵀ (6), hφ v, kφ v (P_j u)ᵀ (9, row-major), hφ P_j u.
+/// `acc +=` the arc integrand summed over one chunk: kφ vvᵀ (6), hφ v, hφ s.
 #[inline(always)]
 pub(crate) fn accumulate_arc(
     chunk: &Chunk,
     site: &Vec3,
-    neighbour: &Vec3,
     terms: usize,
     exact: bool,
     acc: &mut [f64; ARC_K],
 ) {
     let kern = chunk.kernels::<false>(site, terms, exact);
-    arc_columns(chunk, &kern, neighbour, acc);
+    arc_columns(chunk, &kern, acc);
 }
 
 /// [`accumulate_arc`] of one chunk of nodes under two weightings, `first` and
@@ -414,51 +416,57 @@ pub(crate) fn accumulate_arc_twice(
     first: (&Chunk, &mut [f64; ARC_K]),
     second: (&Chunk, &mut [f64; ARC_K]),
     site: &Vec3,
-    neighbour: &Vec3,
     terms: usize,
     exact: bool,
 ) {
     let kern = first.0.kernels::<false>(site, terms, exact);
-    arc_columns(first.0, &kern, neighbour, first.1);
-    arc_columns(second.0, &kern, neighbour, second.1);
+    arc_columns(first.0, &kern, first.1);
+    arc_columns(second.0, &kern, second.1);
 }
 
 /// The columns of [`accumulate_arc`] from the chunk's φ·w and its nodes' kernels.
 #[inline(always)]
-fn arc_columns(chunk: &Chunk, kern: &Kernels, neighbour: &Vec3, acc: &mut [f64; ARC_K]) {
-    let n = neighbour;
-    let lane = |i: usize| {
-        let (ux, uy, uz) = (chunk.x[i], chunk.y[i], chunk.z[i]);
-        let along = ux * n.x + uy * n.y + uz * n.z;
-        let (px, py, pz) = (ux - n.x * along, uy - n.y * along, uz - n.z * along);
-        let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let kphi = kern.k[i] * chunk.phi[i];
-        let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
-        [
-            kphi * (vx * vx),
-            kphi * (vx * vy),
-            kphi * (vx * vz),
-            kphi * (vy * vy),
-            kphi * (vy * vz),
-            kphi * (vz * vz),
-            hphi * vx,
-            hphi * vy,
-            hphi * vz,
-            kphi * vx * px,
-            kphi * vx * py,
-            kphi * vx * pz,
-            kphi * vy * px,
-            kphi * vy * py,
-            kphi * vy * pz,
-            kphi * vz * px,
-            kphi * vz * py,
-            kphi * vz * pz,
-            hphi * px,
-            hphi * py,
-            hphi * pz,
-        ]
-    };
-    add_pair_sums(&pair_sums(lane), ARC_K, acc);
+fn arc_columns(chunk: &Chunk, kern: &Kernels, acc: &mut [f64; ARC_K]) {
+    add_pair_sums(&pair_sums(|i| arc_lane(chunk, kern, i)), ARC_K, acc);
+}
+
+/// The arc integrand's columns at each lane of one chunk, column by column: for arcs
+/// packed several to a chunk, whose lanes are summed arc by arc.
+#[inline(always)]
+pub(crate) fn arc_lanes(
+    chunk: &Chunk,
+    site: &Vec3,
+    terms: usize,
+    exact: bool,
+) -> [[f64; CHUNK]; ARC_K] {
+    let kern = chunk.kernels::<false>(site, terms, exact);
+    let mut out = [[0.0; CHUNK]; ARC_K];
+    for i in 0..CHUNK {
+        for (column, v) in out.iter_mut().zip(arc_lane(chunk, &kern, i)) {
+            column[i] = v;
+        }
+    }
+    out
+}
+
+/// Lane `i`'s columns of [`accumulate_arc`].
+#[inline(always)]
+fn arc_lane(chunk: &Chunk, kern: &Kernels, i: usize) -> [f64; ARC_K] {
+    let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
+    let kphi = kern.k[i] * chunk.phi[i];
+    let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
+    [
+        kphi * (vx * vx),
+        kphi * (vx * vy),
+        kphi * (vx * vz),
+        kphi * (vy * vy),
+        kphi * (vy * vz),
+        kphi * (vz * vz),
+        hphi * vx,
+        hphi * vy,
+        hphi * vz,
+        hphi * kern.s[i],
+    ]
 }
 
 #[cfg(test)]
@@ -473,7 +481,6 @@ mod tests {
     struct Work<'a> {
         density: &'a FrozenField,
         site: Vec3,
-        neighbour: Vec3,
         us: &'a [Vec3],
         weights: &'a [f64],
         exact: bool,
@@ -496,7 +503,7 @@ mod tests {
                     AreaParts { rate: true, jacobian: true, exact: self.exact },
                     &mut area,
                 );
-                accumulate_arc(&chunk, &self.site, &self.neighbour, 6, self.exact, &mut arc);
+                accumulate_arc(&chunk, &self.site, 6, self.exact, &mut arc);
                 let d0 = AreaParts { rate: true, jacobian: false, exact: self.exact };
                 accumulate_area(&chunk, &self.site, 6, d0, &mut light);
             }
@@ -577,7 +584,6 @@ mod tests {
         let density = field.freeze(8.0, 1.3);
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let site = Spherical { polar: 0.5, azimuth: 0.4 }.unit();
-        let neighbour = Spherical { polar: 0.55, azimuth: 0.45 }.unit();
         // cells under 17.5° (series kernels) and larger ones (closed forms too)
         for (spread, exact) in [(0.2, false), (2.0, true)] {
             for n in [1, 5, 7, 8, 13, 16] {
@@ -588,14 +594,7 @@ mod tests {
                     })
                     .collect();
                 let weights: Vec<f64> = (0..n).map(|_| rnd()).collect();
-                let work = || Work {
-                    density: &density,
-                    site,
-                    neighbour,
-                    us: &us,
-                    weights: &weights,
-                    exact,
-                };
+                let work = || Work { density: &density, site, us: &us, weights: &weights, exact };
                 let (plain, fast) = (work().run(), vectorized(work()));
                 assert_eq!(plain, fast, "{n} nodes: the AVX2 build differs from the baseline");
                 assert!(plain.1.iter().any(|&b| f64::from_bits(b) != 0.0));

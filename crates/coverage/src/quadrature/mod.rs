@@ -497,7 +497,7 @@ pub(crate) fn integrate_arc<const K: usize, F: Integrand<K>>(
     tol: f64,
     max_depth: u32,
 ) -> [f64; K] {
-    let chord = Chord { a: *a, step: b - a, rate: a.cross(b).norm() };
+    let chord = Chord::between(a, b);
     if chord.rate <= 0.0 && a.dot(b) > 0.0 {
         return [0.0; K];
     }
@@ -512,13 +512,18 @@ pub(crate) struct Chord {
 }
 
 impl Chord {
+    /// The chord from `a` to `b` (unit vectors).
+    pub(crate) fn between(a: &Vec3, b: &Vec3) -> Self {
+        Chord { a: *a, step: b - a, rate: a.cross(b).norm() }
+    }
+
     fn unit(&self, s: f64) -> Vec3 {
         (self.a + self.step * s).normalize()
     }
 
     /// The unit vector at s = mid + half·x and its arc-length element dα/dx.
     #[inline]
-    fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
+    pub(crate) fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
         let p = self.a + self.step * (mid + half * x);
         let n2 = p.norm_squared();
         (p / n2.sqrt(), half * self.rate / n2)
