@@ -363,11 +363,20 @@ impl GeodesicCell {
     /// Area on the unit sphere (steradians): the sum of the fan triangles from the site.
     pub fn solid_angle(&self) -> f64 {
         let n = self.vertices.len();
-        (0..n)
-            .map(|k| {
-                triangle_solid_angle(&self.site, &self.vertices[k], &self.vertices[(k + 1) % n])
-            })
-            .sum()
+        let fan = |k: usize| (&self.vertices[k], &self.vertices[(k + 1) % n]);
+        if self.largest_vertex_chord2() >= 2.0 {
+            // R ≥ 90°: the half-angles may sum to π, which one argument cannot tell
+            return (0..n).map(|k| triangle_solid_angle(&self.site, fan(k).0, fan(k).1)).sum();
+        }
+        // Σ_k 2 atan2(y_k, x_k) = 2 arg Π_k (x_k + i y_k): the fan's half-angles sum to
+        // less than π within R < 90°, so one arctangent of the product gives the total.
+        // Each factor is scaled by 1/4 (exactly), as |x_k + i y_k| ≤ 4.
+        let (mut re, mut im) = (1.0, 0.0);
+        for k in 0..n {
+            let (x, y) = triangle_half_angle_terms(&self.site, fan(k).0, fan(k).1);
+            (re, im) = (0.25 * (re * x - im * y), 0.25 * (re * y + im * x));
+        }
+        2.0 * crate::fastmath::angle_of(im, re)
     }
 
     /// Area on the dome (m²).
@@ -458,10 +467,15 @@ fn clip_nearest_first(
 /// Solid angle of the spherical triangle (a, b, c) of unit vectors, positive when
 /// counter-clockwise (Van Oosterom–Strackee).
 pub fn triangle_solid_angle(a: &Vec3, b: &Vec3, c: &Vec3) -> f64 {
-    // a·(b×c) = a·((b−a)×(c−a)): full relative accuracy on tiny triangles
-    let triple = a.dot(&(b - a).cross(&(c - a)));
-    // atan2 (the fast form for triple ≥ 0, the library's otherwise)
-    2.0 * crate::fastmath::angle_of(triple, 1.0 + a.dot(b) + b.dot(c) + c.dot(a))
+    let (x, y) = triangle_half_angle_terms(a, b, c);
+    // atan2 (the fast form for y ≥ 0, the library's otherwise)
+    2.0 * crate::fastmath::angle_of(y, x)
+}
+
+/// (x, y) with half the solid angle of (a, b, c) = atan2(y, x): y = a·(b×c), computed as
+/// a·((b−a)×(c−a)) for full relative accuracy on tiny triangles, x = 1 + a·b + b·c + c·a.
+fn triangle_half_angle_terms(a: &Vec3, b: &Vec3, c: &Vec3) -> (f64, f64) {
+    (1.0 + a.dot(b) + b.dot(c) + c.dot(a), a.dot(&(b - a).cross(&(c - a))))
 }
 
 /// Angle from u to the nearest point of a minor great-circle arc.
@@ -498,6 +512,36 @@ mod tests {
         assert!((cell.area(&d) - 2.0 * PI * 9.0).abs() < 1e-12);
         assert!(cell.neighbours().is_empty());
         assert!(cell.touches_equator());
+    }
+
+    /// The solid angle by one argument of the fan's product is the sum of its
+    /// triangles' (to rounding), from cells of a few agents (over 90°, the sum itself)
+    /// to cells of 3,000.
+    #[test]
+    fn the_solid_angle_is_the_sum_of_the_fan_triangles() {
+        let d = dome();
+        let mut rnd = crate::testing::uniform(0x5bd1_e995_1234_5678);
+        for n in [2usize, 5, 30, 300, 3000] {
+            let xs: Vec<Vec3> =
+                (0..n).map(|_| at(&d, 1.5 * rnd().sqrt(), std::f64::consts::TAU * rnd())).collect();
+            for i in (0..n).step_by((n / 7).max(1)) {
+                let others: Vec<(u32, Vec3)> =
+                    (0..n).filter(|&j| j != i).map(|j| (j as u32, xs[j])).collect();
+                let cell = GeodesicCell::build(&d, i as u32, &xs[i], &others).unwrap();
+                let k = cell.vertices().len();
+                let sum: f64 = (0..k)
+                    .map(|m| {
+                        let (a, b) = (&cell.vertices()[m], &cell.vertices()[(m + 1) % k]);
+                        triangle_solid_angle(cell.site(), a, b)
+                    })
+                    .sum();
+                let by_product = cell.solid_angle();
+                assert!(
+                    (by_product - sum).abs() <= 1e-14 * sum,
+                    "N={n}: {by_product} against {sum}"
+                );
+            }
+        }
     }
 
     #[test]
