@@ -26,14 +26,17 @@ const Q: [f64; 5] = [
 /// π/2 − fl(π/2), restored after the reduction.
 const MOREBITS: f64 = 6.123_233_995_736_766e-17;
 
-/// atan(x) for 0 ≤ x ≤ 1 (both reductions computed and one selected: no branch, so
+/// atan(num/den) for 0 ≤ num ≤ den (both reductions computed and one selected: no branch, so
 /// loops over nodes vectorize).
 #[inline(always)]
-fn atan_unit(x: f64) -> f64 {
-    let reduce = x > 0.66;
+fn atan_ratio(num: f64, den: f64) -> f64 {
+    let reduce = num > 0.66 * den;
     let base = if reduce { FRAC_PI_4 } else { 0.0 };
     let extra = if reduce { 0.5 * MOREBITS } else { 0.0 };
-    let x = if reduce { (x - 1.0) / (x + 1.0) } else { x };
+    // atan(x) = π/4 + atan((x − 1)/(x + 1)) with x = num/den, as one division
+    // (num − den is exact there: num > den/2)
+    let (num, den) = if reduce { (num - den, num + den) } else { (num, den) };
+    let x = num / den;
     let z = x * x;
     let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
     let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
@@ -61,7 +64,7 @@ pub fn angle_of_norm(sin: f64, cos: f64) -> f64 {
     let (num, den) = if swap { (a, sin) } else { (sin, a) };
     // not `max`, which would turn a NaN into MIN_POSITIVE
     let den = if den < f64::MIN_POSITIVE { f64::MIN_POSITIVE } else { den };
-    let t = atan_unit(num / den);
+    let t = atan_ratio(num, den);
     if swap {
         if cos >= 0.0 { FRAC_PI_2 - t } else { FRAC_PI_2 + t }
     } else if cos > 0.0 {
