@@ -372,17 +372,7 @@ fn area_columns<const JACOBIAN: bool, S: ColumnSink<AREA_K>>(
             let dk = kern.dk[i];
             let dkphi = dk * phi;
             let dhphi = (k + s * dk) * phi;
-            v[10..].copy_from_slice(&[
-                dkphi * (vx * vx),
-                dkphi * (vx * vy),
-                dkphi * (vx * vz),
-                dkphi * (vy * vy),
-                dkphi * (vy * vz),
-                dkphi * (vz * vz),
-                dhphi * vx,
-                dhphi * vy,
-                dhphi * vz,
-            ]);
+            v[10..].copy_from_slice(&outer_and_scaled(dkphi, dhphi, (vx, vy, vz)));
         }
         v
     };
@@ -452,20 +442,27 @@ pub(crate) fn arc_lanes(
 /// Lane `i`'s columns of [`accumulate_arc`].
 #[inline(always)]
 fn arc_lane(chunk: &Chunk, kern: &Kernels, i: usize) -> [f64; ARC_K] {
-    let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
+    let v = (kern.vx[i], kern.vy[i], kern.vz[i]);
     let kphi = kern.k[i] * chunk.phi[i];
     let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
+    let [a0, a1, a2, a3, a4, a5, b0, b1, b2] = outer_and_scaled(kphi, hphi, v);
+    [a0, a1, a2, a3, a4, a5, b0, b1, b2, hphi * kern.s[i]]
+}
+
+/// a vvᵀ (its 6 upper entries, row by row) and b v: the shape of the Jacobian's columns
+/// on triangles (k'φ, h'φ) and on arcs (kφ, hφ).
+#[inline(always)]
+fn outer_and_scaled(a: f64, b: f64, (vx, vy, vz): (f64, f64, f64)) -> [f64; 9] {
     [
-        kphi * (vx * vx),
-        kphi * (vx * vy),
-        kphi * (vx * vz),
-        kphi * (vy * vy),
-        kphi * (vy * vz),
-        kphi * (vz * vz),
-        hphi * vx,
-        hphi * vy,
-        hphi * vz,
-        hphi * kern.s[i],
+        a * (vx * vx),
+        a * (vx * vy),
+        a * (vx * vz),
+        a * (vy * vy),
+        a * (vy * vz),
+        a * (vz * vz),
+        b * vx,
+        b * vy,
+        b * vz,
     ]
 }
 
