@@ -818,14 +818,14 @@ fn integrate_with<F: FrozenDensity>(
             arc_sums.resize(arcs.len(), [0.0; ARC_K]);
             crate::simd::vectorized(PackedArcs { integrand: &g, chords: arcs, sums: arc_sums });
         }
+        // the packed arcs are grouped by neighbour, in the neighbours' order
+        let mut packed = arc_owners.iter().zip(arc_sums.iter()).peekable();
         for (k, nb) in cell.neighbours().iter().enumerate() {
             let mut sum = [0.0; ARC_K];
             if all_trusted {
-                for (owner, arc_sum) in arc_owners.iter().zip(arc_sums.iter()) {
-                    if *owner == k {
-                        for (a, x) in sum.iter_mut().zip(arc_sum) {
-                            *a += x;
-                        }
+                while let Some((_, arc_sum)) = packed.next_if(|(owner, _)| **owner == k) {
+                    for (a, x) in sum.iter_mut().zip(arc_sum) {
+                        *a += x;
                     }
                 }
             } else {
