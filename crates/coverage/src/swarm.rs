@@ -43,39 +43,36 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
     }
 }
 
-/// `f(i, a_i, b_i)` for every i, in parallel with the `parallel` feature; the error of
-/// the lowest i, if any (as a sequential loop would report).
-fn par_update<A: Send, B: Send, F>(a: &mut [A], b: &mut [B], f: F) -> Result<(), CoverageError>
+/// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature; the error
+/// of the lowest i, if any (as a sequential loop would report).
+fn par_update<A: Send, B: Send, C: Send, F>(
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: F,
+) -> Result<(), CoverageError>
 where
-    F: Fn(usize, &mut A, &mut B) -> Result<(), CoverageError> + Sync + Send,
+    F: Fn(usize, &mut A, &mut B, &mut C) -> Result<(), CoverageError> + Sync + Send,
 {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
         a.par_iter_mut()
             .zip(b.par_iter_mut())
+            .zip(c.par_iter_mut())
             .enumerate()
-            .map(|(i, (x, y))| f(i, x, y))
+            .map(|(i, ((x, y), z))| f(i, x, y, z))
             .filter_map(Result::err)
             .find_first(|_| true)
             .map_or(Ok(()), Err)
     }
     #[cfg(not(feature = "parallel"))]
     {
-        a.iter_mut().zip(b.iter_mut()).enumerate().try_for_each(|(i, (x, y))| f(i, x, y))
-    }
-}
-
-/// `f(i, &mut a[i])` for every element, across the cores.
-fn par_each<T: Send, F: Fn(usize, &mut T) + Sync + Send>(a: &mut [T], f: F) {
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        a.par_iter_mut().enumerate().for_each(|(i, x)| f(i, x));
-    }
-    #[cfg(not(feature = "parallel"))]
-    {
-        a.iter_mut().enumerate().for_each(|(i, x)| f(i, x));
+        a.iter_mut()
+            .zip(b.iter_mut())
+            .zip(c.iter_mut())
+            .enumerate()
+            .try_for_each(|(i, ((x, y), z))| f(i, x, y, z))
     }
 }
 
@@ -186,6 +183,21 @@ impl SwarmEvaluator {
         positions: &[Vec3],
         cells: &mut Vec<GeodesicCell>,
     ) -> Result<(), CoverageError> {
+        let sites = self.prepare(dome, positions, cells)?;
+        let mut none = vec![(); cells.len()];
+        par_update(cells, &mut self.last_radius, &mut none, |i, cell, radius, ()| {
+            sites.rebuild(i, cell, radius)
+        })
+    }
+
+    /// The sites' unit vectors and their grid, `last_radius` and `cells` sized to the
+    /// swarm (new cells are placeholders, rebuilt before use).
+    fn prepare(
+        &mut self,
+        dome: &Hemisphere,
+        positions: &[Vec3],
+        cells: &mut Vec<GeodesicCell>,
+    ) -> Result<Sites, CoverageError> {
         if positions.is_empty() {
             return Err(CoverageError::EmptySwarm);
         }
@@ -203,10 +215,7 @@ impl SwarmEvaluator {
         while cells.len() < units.len() {
             cells.push(GeodesicCell::hemisphere(cells.len() as u32, Vec3::z()));
         }
-        par_update(cells, &mut self.last_radius, |i, cell, radius| {
-            *radius = cell_from_grid(&grid, &units, i, *radius * 1.1, cell)?;
-            Ok(())
-        })
+        Ok(Sites { units, grid })
     }
 
     /// Cells and integrals of every agent at time `t`.
@@ -237,22 +246,55 @@ impl SwarmEvaluator {
         what: Derivatives,
         out: &mut SwarmEvaluation,
     ) -> Result<(), CoverageError> {
-        let built = dome.validate().and_then(|()| self.cells_into(dome, positions, &mut out.cells));
-        if let Err(e) = built {
-            out.integrals.clear();
-            return Err(e);
-        }
         let frozen = density.freeze(dome.radius, t);
         let cfg = self.cfg;
-        let cells = &out.cells;
-        if out.integrals.len() == cells.len() {
-            par_each(&mut out.integrals, |i, slot| {
-                integrate_frozen_into(dome, &cells[i], &frozen, what, &cfg, slot);
-            });
-        } else {
+        if out.integrals.len() != positions.len() || out.cells.len() != positions.len() {
+            // first evaluation (or a new swarm size): cells first, then integrals into
+            // new storage
+            let built =
+                dome.validate().and_then(|()| self.cells_into(dome, positions, &mut out.cells));
+            if let Err(e) = built {
+                out.integrals.clear();
+                return Err(e);
+            }
+            let cells = &out.cells;
             out.integrals =
                 par_map(cells.len(), |i| integrate_frozen(dome, &cells[i], &frozen, what, &cfg));
+            return Ok(());
         }
+        // each cell is integrated as soon as it is built, while it is in this core's cache
+        let SwarmEvaluation { cells, integrals } = out;
+        let fused =
+            dome.validate().and_then(|()| self.prepare(dome, positions, cells)).and_then(|sites| {
+                par_update(cells, &mut self.last_radius, integrals, |i, cell, radius, slot| {
+                    sites.rebuild(i, cell, radius)?;
+                    integrate_frozen_into(dome, cell, &frozen, what, &cfg, slot);
+                    Ok(())
+                })
+            });
+        if fused.is_err() {
+            out.integrals.clear();
+        }
+        fused
+    }
+}
+
+/// The sites of one evaluation, from [`SwarmEvaluator::prepare`].
+struct Sites {
+    units: Vec<Vec3>,
+    grid: UnitGrid,
+}
+
+impl Sites {
+    /// Rebuilds the cell of site `i`, growing from 1.1× the chord radius that covered it
+    /// last time, which `radius` is updated to.
+    fn rebuild(
+        &self,
+        i: usize,
+        cell: &mut GeodesicCell,
+        radius: &mut f64,
+    ) -> Result<(), CoverageError> {
+        *radius = cell_from_grid(&self.grid, &self.units, i, *radius * 1.1, cell)?;
         Ok(())
     }
 }
@@ -441,6 +483,48 @@ mod tests {
     use super::*;
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::{Mat3, Spherical};
+
+    /// An evaluation into the last step's storage builds and integrates each cell in one
+    /// pass: the same cells and integrals as a fresh evaluation (which builds every cell
+    /// first), for the same and for moved positions; a bad position still fails, and
+    /// leaves no integrals.
+    #[test]
+    fn the_fused_pass_gives_a_fresh_evaluations_results() {
+        let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
+        let at = |n: usize, shift: f64| -> Vec<Vec3> {
+            (0..n)
+                .map(|k| {
+                    let z = 1.0 - 0.95 * (k as f64 + 0.5) / n as f64;
+                    let azimuth = k as f64 * 2.399_963_229_728_653 + shift * (k % 3) as f64;
+                    dome.point_at(Spherical { polar: z.acos(), azimuth })
+                })
+                .collect()
+        };
+        let density = DensityField {
+            floor: 0.1,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 1.0, 5.0)],
+        };
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut out = warm
+            .evaluate(&dome, &at(500, 0.0), &density, 0.0, Derivatives::Full)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for shift in [0.0, 0.01, 0.03] {
+            let xs = at(500, shift);
+            warm.evaluate_into(&dome, &xs, &density, 0.0, Derivatives::Full, &mut out)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let fresh = SwarmEvaluator::new(QuadratureConfig::default())
+                .evaluate(&dome, &xs, &density, 0.0, Derivatives::Full)
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(out.cells, fresh.cells, "shift {shift}");
+            assert_eq!(out.integrals, fresh.integrals, "shift {shift}");
+        }
+        let mut bad = at(500, 0.0);
+        bad[7] = Vec3::new(f64::NAN, 0.0, 1.0);
+        assert!(
+            warm.evaluate_into(&dome, &bad, &density, 0.0, Derivatives::Full, &mut out).is_err()
+        );
+        assert!(out.integrals.is_empty());
+    }
 
     /// The direct fallback of TVD-C solves the same system as BiCGSTAB, and declines
     /// swarms above its size limit.

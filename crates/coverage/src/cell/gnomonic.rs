@@ -22,6 +22,7 @@ use crate::geometry::Vec3;
 
 /// Most vertices, and most clipping lines, the chart holds.
 const CAP: usize = 40;
+const _: () = assert!(CAP <= 64, "finish keeps the bounding lines in a u64");
 /// Half the side of the starting square: its corners lie atan(1.2·√2) = 59.5° from u.
 const HALF_SIDE: f64 = 1.2;
 /// Edge labels: the starting square, the equator, then line k as `FIRST_LINE + k`.
@@ -338,7 +339,8 @@ impl GnomonicClip {
         cell.boundaries.clear();
         cell.normals.clear();
         cell.neighbours.clear();
-        let mut bounds = [false; CAP];
+        // bit k: line k bounds the cell (CAP ≤ 64)
+        let mut bounds = 0u64;
         for k in 0..p.len {
             let v = (self.site + self.e1 * p.x[k] + self.e2 * p.y[k]) / p.s[k];
             cell.vertices.push(v);
@@ -349,7 +351,7 @@ impl GnomonicClip {
                 }
                 label => {
                     let line = usize::from(label - FIRST_LINE);
-                    bounds[line] = true;
+                    bounds |= 1 << line;
                     let Line { neighbour, normal } = self.lines[line];
                     cell.boundaries.push(Boundary::Neighbour(neighbour.id));
                     cell.normals.push(normal);
@@ -357,8 +359,10 @@ impl GnomonicClip {
             }
         }
         // in the order they were met, as the sphere's clip keeps them
-        for (line, _) in self.lines[..self.line_count].iter().zip(bounds).filter(|(_, b)| *b) {
-            cell.neighbours.push(line.neighbour);
+        for (k, line) in self.lines[..self.line_count].iter().enumerate() {
+            if bounds & (1 << k) != 0 {
+                cell.neighbours.push(line.neighbour);
+            }
         }
         Ok(())
     }
