@@ -1,9 +1,6 @@
 //! Smallest distance between two drones, in O(N) expected time with a uniform grid
 //! (cells compared in parallel).
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
-
 use cinedome_coverage::geometry::Vec3;
 
 /// min_{i≠j} ‖x_i − x_j‖, or +∞ for fewer than two agents (and for non-finite input).
@@ -31,7 +28,7 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
         return 0.0; // every point coincides
     }
     loop {
-        if let Some(d) = grid_search(points, &lo, h) {
+        if let Some(d) = Grid::new(points, &lo, &ext, h).closest_pair_below_h() {
             return d;
         }
         h *= 2.0;
@@ -66,76 +63,104 @@ const FORWARD: [(i64, i64, i64); 13] = [
     (1, 1, 1),
 ];
 
-type CellKey = (i64, i64, i64);
+/// Most grid cells per point: a sparser grid (points along a line or a plane edge-on)
+/// gets a larger h instead, which only puts more points in each cell.
+const MOST_CELLS_PER_POINT: usize = 16;
 
-/// The smallest distance if some pair is closer than `h`.
-///
-/// The points are sorted by grid cell (runs of one flat array, no list per cell), and
-/// each occupied cell is compared with itself and its forward neighbours, the cells
-/// in parallel. The minimum does not depend on the order, so the result is exact and
-/// deterministic.
-fn grid_search(points: &[Vec3], lo: &Vec3, h: f64) -> Option<f64> {
-    let key = |p: &Vec3| -> CellKey {
-        let q = (p - lo) / h;
-        (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
-    };
-    let mut sorted: Vec<(CellKey, u32)> =
-        points.iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect();
-    sorted.sort_unstable();
-    // runs of equal keys: cell -> [start, end) in `sorted`
-    let mut runs: Vec<(CellKey, usize, usize)> = Vec::new();
-    for (at, (k, _)) in sorted.iter().enumerate() {
-        match runs.last_mut() {
-            Some((last, _, end)) if last == k => *end = at + 1,
-            _ => runs.push((*k, at, at + 1)),
-        }
-    }
-    let mut cells: HashMap<CellKey, (usize, usize), BuildHasherDefault<CellHasher>> =
-        HashMap::with_capacity_and_hasher(runs.len(), Default::default());
-    cells.extend(runs.iter().map(|&(k, start, end)| (k, (start, end))));
-    let at = |k: usize| &points[sorted[k].1 as usize];
-    let closest_from = |&(k, start, end): &(CellKey, usize, usize)| {
-        let mut best = f64::INFINITY;
-        for a in start..end {
-            for b in a + 1..end {
-                best = best.min((at(a) - at(b)).norm_squared());
+/// The points bucketed in a dense grid of cubes of side `h` over their bounding box, by
+/// a counting sort: the points of cell c are `sorted[start[c]..start[c + 1]]`.
+struct Grid {
+    h: f64,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    sorted: Vec<Vec3>,
+    /// The cells that hold a point, in increasing order.
+    occupied: Vec<u32>,
+}
+
+impl Grid {
+    /// The grid of side `h`, or of the least doubling of `h` that keeps it within
+    /// [`MOST_CELLS_PER_POINT`].
+    fn new(points: &[Vec3], lo: &Vec3, ext: &Vec3, mut h: f64) -> Self {
+        let most = MOST_CELLS_PER_POINT * points.len() + 4096;
+        let dims = loop {
+            let dim = |e: f64| (e / h) as usize + 1;
+            let dims = [dim(ext.x), dim(ext.y), dim(ext.z)];
+            let total = dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+            if total.is_some_and(|t| t <= most) {
+                break dims;
             }
+            h *= 2.0;
+        };
+        let index = |p: &Vec3| {
+            let q = (p - lo) / h;
+            let at = |v: f64, d: usize| (v as usize).min(d - 1); // v ≥ 0: p is in the box
+            ((at(q.x, dims[0]) * dims[1] + at(q.y, dims[1])) * dims[2] + at(q.z, dims[2])) as u32
+        };
+        let cells: Vec<u32> = points.iter().map(index).collect();
+        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
         }
-        for (dx, dy, dz) in FORWARD {
-            if let Some(&(from, to)) = cells.get(&(k.0 + dx, k.1 + dy, k.2 + dz)) {
-                for a in start..end {
-                    for b in from..to {
-                        best = best.min((at(a) - at(b)).norm_squared());
+        let mut occupied = Vec::new();
+        for c in 0..start.len() - 1 {
+            if start[c + 1] > 0 {
+                occupied.push(c as u32);
+            }
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![Vec3::zeros(); points.len()];
+        for (p, &c) in points.iter().zip(&cells) {
+            sorted[fill[c as usize] as usize] = *p;
+            fill[c as usize] += 1;
+        }
+        Grid { h, dims, start, sorted, occupied }
+    }
+
+    /// The points of cell `(x, y, z)`, none outside the grid.
+    fn points_at(&self, x: i64, y: i64, z: i64) -> &[Vec3] {
+        let inside = |v: i64, d: usize| (0..d as i64).contains(&v);
+        if !(inside(x, self.dims[0]) && inside(y, self.dims[1]) && inside(z, self.dims[2])) {
+            return &[];
+        }
+        let c = (x as usize * self.dims[1] + y as usize) * self.dims[2] + z as usize;
+        &self.sorted[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+
+    /// The smallest distance if some pair is closer than h: each occupied cell is
+    /// compared with itself and its forward neighbours, the cells in parallel. The minimum
+    /// does not depend on the order, so the result is exact and deterministic.
+    fn closest_pair_below_h(&self) -> Option<f64> {
+        let (ny, nz) = (self.dims[1] as u32, self.dims[2] as u32);
+        let closest_from = |&c: &u32| {
+            let (x, y, z) = (i64::from(c / (ny * nz)), i64::from(c / nz % ny), i64::from(c % nz));
+            let here = self.points_at(x, y, z);
+            let mut best = f64::INFINITY;
+            for (a, p) in here.iter().enumerate() {
+                for q in &here[a + 1..] {
+                    best = best.min((p - q).norm_squared());
+                }
+            }
+            for (dx, dy, dz) in FORWARD {
+                let there = self.points_at(x + dx, y + dy, z + dz);
+                for p in here {
+                    for q in there {
+                        best = best.min((p - q).norm_squared());
                     }
                 }
             }
-        }
-        best
-    };
-    use rayon::prelude::*;
-    let best = runs.par_iter().map(closest_from).reduce(|| f64::INFINITY, f64::min).sqrt();
-    (best < h).then_some(best)
-}
-
-/// A fast multiplicative hasher for small integer keys (the std SipHash dominated the
-/// search for 10,000 agents).
-#[derive(Debug, Default, Clone, Copy)]
-struct CellHasher(u64);
-
-impl Hasher for CellHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(u64::from(b));
-        }
-    }
-    fn write_i64(&mut self, v: i64) {
-        self.write_u64(v as u64);
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+            best
+        };
+        use rayon::prelude::*;
+        let best = self
+            .occupied
+            .par_iter()
+            .with_min_len(256)
+            .map(closest_from)
+            .reduce(|| f64::INFINITY, f64::min)
+            .sqrt();
+        (best < self.h).then_some(best)
     }
 }
 
@@ -182,6 +207,18 @@ mod tests {
                 Vec3::new(s * az.cos(), s * az.sin(), z) * (20.0 + rnd())
             })
             .collect();
+        assert_eq!(min_separation(&points), brute_force(&points));
+    }
+
+    #[test]
+    fn points_on_a_line_get_a_coarser_grid_not_a_huge_one() {
+        // a flat bounding box: the first h is ~1e-9 of the extent, a grid of 1e9 cells
+        let points: Vec<Vec3> = (0..1000)
+            .map(|k| Vec3::new((k * k % 997) as f64 + 0.001 * k as f64, 0.0, 0.0))
+            .collect();
+        let ext = Vec3::new(997.0, 0.0, 0.0);
+        let grid = Grid::new(&points, &Vec3::zeros(), &ext, 2e-6);
+        assert!(grid.start.len() <= MOST_CELLS_PER_POINT * points.len() + 4097);
         assert_eq!(min_separation(&points), brute_force(&points));
     }
 
