@@ -1,4 +1,4 @@
-//! Runtime dispatch of the node loops to AVX2.
+//! Runtime dispatch of the node loops to AVX2, and the cache hint of the swarm pass.
 //!
 //! The loops of [`crate::nodes`] and of the density's `sample_lanes` are written
 //! branch-free over fixed chunks so that the compiler vectorizes them. The baseline
@@ -31,4 +31,29 @@ pub(crate) fn vectorized<W: NodeWork>(work: W) -> W::Output {
 #[target_feature(enable = "avx2")]
 fn with_avx2<W: NodeWork>(work: W) -> W::Output {
     work.run()
+}
+
+/// Asks the cache for the 64-byte line at `ptr`, ahead of its use.
+#[inline(always)]
+pub(crate) fn prefetch<T>(ptr: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint: it never faults and changes no memory, whatever the
+    // address (SSE, which it needs, is in the x86-64 baseline).
+    #[allow(unsafe_code)]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = ptr;
+}
+
+/// [`prefetch`] of the first `lines` 64-byte lines of `items`' buffer (within its
+/// capacity; none for an unallocated one).
+#[inline(always)]
+pub(crate) fn prefetch_lines<T>(items: &Vec<T>, lines: usize) {
+    let bytes = items.capacity() * std::mem::size_of::<T>();
+    let base = items.as_ptr().cast::<u8>();
+    for line in 0..lines.min(bytes.div_ceil(64)) {
+        prefetch(base.wrapping_add(64 * line));
+    }
 }

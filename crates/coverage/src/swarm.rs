@@ -43,36 +43,55 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
     }
 }
 
-/// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature; the error
-/// of the lowest i, if any (as a sequential loop would report).
-fn par_update<A: Send, B: Send, C: Send, F>(
+/// Consecutive indices per task of [`par_update`].
+const RUN: usize = 32;
+
+/// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature, in runs of
+/// [`RUN`] consecutive indices, with `ahead(a_{i+1}, c_{i+1})` called before each
+/// `f(i, …)` (so that the next element's memory can be asked for early); the error of the
+/// lowest i, if any (as a sequential loop would report).
+fn par_update<A, B, C, P, F>(
     a: &mut [A],
     b: &mut [B],
     c: &mut [C],
+    ahead: P,
     f: F,
 ) -> Result<(), CoverageError>
 where
+    A: Send,
+    B: Send,
+    C: Send,
+    P: Fn(&A, &C) + Sync + Send,
     F: Fn(usize, &mut A, &mut B, &mut C) -> Result<(), CoverageError> + Sync + Send,
 {
+    let run = |first: usize, a: &mut [A], b: &mut [B], c: &mut [C]| {
+        for k in 0..a.len() {
+            if let (Some(next_a), Some(next_c)) = (a.get(k + 1), c.get(k + 1)) {
+                ahead(next_a, next_c);
+            }
+            f(first + k, &mut a[k], &mut b[k], &mut c[k])?;
+        }
+        Ok(())
+    };
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        a.par_iter_mut()
-            .zip(b.par_iter_mut())
-            .zip(c.par_iter_mut())
+        a.par_chunks_mut(RUN)
+            .zip(b.par_chunks_mut(RUN))
+            .zip(c.par_chunks_mut(RUN))
             .enumerate()
-            .map(|(i, ((x, y), z))| f(i, x, y, z))
+            .map(|(k, ((a, b), c))| run(k * RUN, a, b, c))
             .filter_map(Result::err)
             .find_first(|_| true)
             .map_or(Ok(()), Err)
     }
     #[cfg(not(feature = "parallel"))]
     {
-        a.iter_mut()
-            .zip(b.iter_mut())
-            .zip(c.iter_mut())
+        a.chunks_mut(RUN)
+            .zip(b.chunks_mut(RUN))
+            .zip(c.chunks_mut(RUN))
             .enumerate()
-            .try_for_each(|(i, ((x, y), z))| f(i, x, y, z))
+            .try_for_each(|(k, ((a, b), c))| run(k * RUN, a, b, c))
     }
 }
 
@@ -185,7 +204,8 @@ impl SwarmEvaluator {
     ) -> Result<(), CoverageError> {
         let sites = self.prepare(dome, positions, cells)?;
         let mut none = vec![(); cells.len()];
-        par_update(cells, &mut self.last_radius, &mut none, |i, cell, radius, ()| {
+        let ahead = |cell: &GeodesicCell, _: &()| cell.prefetch();
+        par_update(cells, &mut self.last_radius, &mut none, ahead, |i, cell, radius, ()| {
             sites.rebuild(i, cell, radius)
         })
     }
@@ -266,11 +286,23 @@ impl SwarmEvaluator {
         let SwarmEvaluation { cells, integrals } = out;
         let fused =
             dome.validate().and_then(|()| self.prepare(dome, positions, cells)).and_then(|sites| {
-                par_update(cells, &mut self.last_radius, integrals, |i, cell, radius, slot| {
-                    sites.rebuild(i, cell, radius)?;
-                    integrate_frozen_into(dome, cell, &frozen, what, &cfg, slot);
-                    Ok(())
-                })
+                // the next cell's lists and Jacobian blocks: each its own allocation, which
+                // the hardware's prefetchers cannot follow (~6 % of a step at N = 10,000)
+                let ahead = |cell: &GeodesicCell, slot: &CellIntegrals| {
+                    cell.prefetch();
+                    crate::simd::prefetch(slot.dc_dp_neighbours.as_ptr());
+                };
+                par_update(
+                    cells,
+                    &mut self.last_radius,
+                    integrals,
+                    ahead,
+                    |i, cell, radius, slot| {
+                        sites.rebuild(i, cell, radius)?;
+                        integrate_frozen_into(dome, cell, &frozen, what, &cfg, slot);
+                        Ok(())
+                    },
+                )
             });
         if fused.is_err() {
             out.integrals.clear();

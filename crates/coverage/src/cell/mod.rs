@@ -187,6 +187,17 @@ impl GeodesicCell {
     }
 
     /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
+    /// Asks the cache for the cell's lists, which its next rebuild writes: each is its
+    /// own allocation, which the hardware's prefetchers cannot follow. The first three
+    /// lines of each (a hexagon's vertices span three 64-byte lines).
+    pub(crate) fn prefetch(&self) {
+        use crate::simd::prefetch_lines;
+        prefetch_lines(&self.vertices, 3);
+        prefetch_lines(&self.normals, 3);
+        prefetch_lines(&self.neighbours, 3);
+        prefetch_lines(&self.boundaries, 1);
+    }
+
     pub(crate) fn cutting_chord(&self) -> f64 {
         cutting_chord_of(self.largest_vertex_chord2())
     }
