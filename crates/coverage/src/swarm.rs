@@ -43,11 +43,12 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
     }
 }
 
-/// Consecutive indices per task of [`par_update`].
-const RUN: usize = 32;
+/// Most consecutive indices per task of [`par_update`]: long enough for the prefetch of
+/// the next element to pay, short enough for small swarms to spread over the cores.
+const MOST_RUN: usize = 32;
 
 /// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature, in runs of
-/// [`RUN`] consecutive indices, with `ahead(a_{i+1}, c_{i+1})` called before each
+/// up to [`MOST_RUN`] consecutive indices (at least 64 runs), with `ahead(a_{i+1}, c_{i+1})` called before each
 /// `f(i, …)` (so that the next element's memory can be asked for early); the error of the
 /// lowest i, if any (as a sequential loop would report).
 fn par_update<A, B, C, P, F>(
@@ -64,6 +65,7 @@ where
     P: Fn(&A, &C) + Sync + Send,
     F: Fn(usize, &mut A, &mut B, &mut C) -> Result<(), CoverageError> + Sync + Send,
 {
+    let run_len = (a.len() / 64).clamp(1, MOST_RUN);
     let run = |first: usize, a: &mut [A], b: &mut [B], c: &mut [C]| {
         for k in 0..a.len() {
             if let (Some(next_a), Some(next_c)) = (a.get(k + 1), c.get(k + 1)) {
@@ -76,22 +78,22 @@ where
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
-        a.par_chunks_mut(RUN)
-            .zip(b.par_chunks_mut(RUN))
-            .zip(c.par_chunks_mut(RUN))
+        a.par_chunks_mut(run_len)
+            .zip(b.par_chunks_mut(run_len))
+            .zip(c.par_chunks_mut(run_len))
             .enumerate()
-            .map(|(k, ((a, b), c))| run(k * RUN, a, b, c))
+            .map(|(k, ((a, b), c))| run(k * run_len, a, b, c))
             .filter_map(Result::err)
             .find_first(|_| true)
             .map_or(Ok(()), Err)
     }
     #[cfg(not(feature = "parallel"))]
     {
-        a.chunks_mut(RUN)
-            .zip(b.chunks_mut(RUN))
-            .zip(c.chunks_mut(RUN))
+        a.chunks_mut(run_len)
+            .zip(b.chunks_mut(run_len))
+            .zip(c.chunks_mut(run_len))
             .enumerate()
-            .try_for_each(|(k, ((a, b), c))| run(k * RUN, a, b, c))
+            .try_for_each(|(k, ((a, b), c))| run(k * run_len, a, b, c))
     }
 }
 
