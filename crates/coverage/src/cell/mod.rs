@@ -186,7 +186,6 @@ impl GeodesicCell {
         self.neighbours.clear();
     }
 
-    /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
     /// Asks the cache for the cell's lists, which its next rebuild writes: each is its
     /// own allocation, which the hardware's prefetchers cannot follow. The first three
     /// lines of each (a hexagon's vertices span three 64-byte lines).
@@ -198,6 +197,7 @@ impl GeodesicCell {
         prefetch_lines(&self.boundaries, 1);
     }
 
+    /// The chord ‖u_i − u_j‖ beyond which no agent j can cut the cell: that of 2R_i.
     pub(crate) fn cutting_chord(&self) -> f64 {
         cutting_chord_of(self.largest_vertex_chord2())
     }
