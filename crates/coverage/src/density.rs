@@ -335,6 +335,13 @@ struct FrozenHotspot {
     inv_sigma2: f64,
 }
 
+impl FrozenHotspot {
+    /// Neither moving nor pulsing at this instant: ∂φ_k/∂t = 0 (eq 29).
+    fn is_steady(&self) -> bool {
+        self.center_rate == Vec3::zeros() && self.amplitude_rate == 0.0
+    }
+}
+
 /// [`DensityField`] frozen at (r, t).
 #[derive(Debug, Clone)]
 pub struct FrozenField {
@@ -422,7 +429,8 @@ impl FrozenDensity for FrozenField {
         let mut rates = [0.0; LANES];
         for h in &self.hotspots {
             let shift = h.ln_amplitude - ln_scale;
-            if with_rate {
+            // a hot spot that neither moves nor pulses adds exactly 0 to ∂φ/∂t
+            if with_rate && !h.is_steady() {
                 hotspot_lanes::<true>(h, shift, lanes, &mut values, &mut rates);
             } else {
                 hotspot_lanes::<false>(h, shift, lanes, &mut values, &mut rates);
@@ -582,6 +590,28 @@ mod tests {
                 let fd = (d.phi(r, &u, t + h) - d.phi(r, &u, t - h)) / (2.0 * h);
                 let an = d.dphi_dt(r, &u, t);
                 assert!((fd - an).abs() < 1e-6 * (1.0 + an.abs()), "point {i} t={t}: {fd} vs {an}");
+            }
+        }
+    }
+
+    /// A steady hot spot (no motion, no pulse) is skipped in ∂φ/∂t: the rate is that of
+    /// the others alone, bit for bit, and still matches finite differences; its φ counts.
+    #[test]
+    fn a_steady_hot_spot_adds_nothing_to_the_rate() {
+        let moving = moving_pulsing();
+        let mut with_steady = moving.clone();
+        with_steady.hotspots.push(Hotspot::fixed(Spherical { polar: 0.7, azimuth: 1.0 }, 1.5, 4.0));
+        let r = 8.0;
+        for (polar, azimuth) in [(0.3, 0.1), (0.7, 1.1), (1.4, 2.2)] {
+            let u = Spherical { polar, azimuth }.unit();
+            for t in [0.0, 1.3] {
+                let rate = with_steady.dphi_dt(r, &u, t);
+                assert_eq!(rate.to_bits(), moving.dphi_dt(r, &u, t).to_bits());
+                let h = 1e-5;
+                let fd =
+                    (with_steady.phi(r, &u, t + h) - with_steady.phi(r, &u, t - h)) / (2.0 * h);
+                assert!((fd - rate).abs() < 1e-6 * (1.0 + rate.abs()), "{fd} vs {rate}");
+                assert!(with_steady.phi(r, &u, t) > moving.phi(r, &u, t));
             }
         }
     }
