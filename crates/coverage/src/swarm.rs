@@ -123,24 +123,36 @@ pub(crate) fn cell_from_grid(
 
 thread_local! {
     /// Candidates of [`cell_from_grid`], kept between cells.
-    static SHELL: std::cell::RefCell<Vec<(u32, f64)>> = std::cell::RefCell::default();
+    static SHELL: std::cell::RefCell<Shell> = std::cell::RefCell::default();
 }
 
-/// Sorts candidates nearest first, stably: an inlined insertion sort for the usual
-/// dozen (the library's sort calls its comparison out of line), the library's otherwise.
-fn sort_by_chord(shell: &mut [(u32, f64)]) {
-    if shell.len() > 32 {
-        shell.sort_by(|a, b| a.1.total_cmp(&b.1));
-        return;
+/// The candidates of one shell ([`UnitGrid::shell`]) and their order, nearest first.
+#[derive(Default)]
+struct Shell {
+    found: Vec<(u32, f64)>,
+    /// Keys of [`Shell::sort`]: a candidate's chord² bits above its place in `found`.
+    order: Vec<u128>,
+}
+
+impl Shell {
+    /// Orders the candidates nearest first, stably: chords² are ≥ 0, so their bits order
+    /// as their values do, and the place in `found` below them breaks ties as a stable
+    /// sort would. The library's sort of plain integers runs without a branch per
+    /// comparison (an insertion sort by `total_cmp` mispredicted most of its moves).
+    fn sort(&mut self) {
+        self.order.clear();
+        self.order.extend(
+            self.found
+                .iter()
+                .enumerate()
+                .map(|(k, &(_, chord2))| (u128::from(chord2.to_bits()) << 32) | k as u128),
+        );
+        self.order.sort_unstable();
     }
-    for k in 1..shell.len() {
-        let item = shell[k];
-        let mut at = k;
-        while at > 0 && shell[at - 1].1.total_cmp(&item.1).is_gt() {
-            shell[at] = shell[at - 1];
-            at -= 1;
-        }
-        shell[at] = item;
+
+    /// The candidates in the order of [`Shell::sort`].
+    fn nearest_first(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
+        self.order.iter().map(|&key| self.found[key as u32 as usize])
     }
 }
 
@@ -150,16 +162,16 @@ fn grow_cell(
     i: usize,
     start: f64,
     cell: &mut impl Clip,
-    shell: &mut Vec<(u32, f64)>,
+    shell: &mut Shell,
 ) -> Result<f64, CoverageError> {
     let site = units[i];
     let (mut inner, mut outer) = (-1.0, start.min(2.0));
     loop {
-        shell.clear();
-        grid.shell(units, &site, inner, outer, shell);
-        sort_by_chord(shell);
+        shell.found.clear();
+        grid.shell(units, &site, inner, outer, &mut shell.found);
+        shell.sort();
         let mut needed = cell.cutting_chord();
-        for &(j, chord2) in shell.iter() {
+        for (j, chord2) in shell.nearest_first() {
             if chord2 > needed * needed {
                 break; // sorted: no farther candidate can cut the cell
             }
