@@ -25,22 +25,26 @@ impl UnitGrid {
         let dim = (2.0 / h).ceil().max(1.0) as usize;
         let inv_h = dim as f64 / 2.0;
         let bins = dim * dim * dim;
-        let mut count = vec![0u32; bins + 1];
-        let keys: Vec<usize> = units.iter().map(|u| Self::key(dim, inv_h, u)).collect();
+        // counting sort: bin b's count goes to slot b + 2, so that after the prefix sums
+        // slot b + 1 is bin b's first place, which the scatter advances to bin b + 1's:
+        // slots 0..=bins are then the bins' starts, with no second copy of the counts
+        let mut slots = vec![0u32; bins + 2];
+        let keys: Vec<u32> = units.iter().map(|u| Self::key(dim, inv_h, u) as u32).collect();
         for &k in &keys {
-            count[k + 1] += 1;
+            slots[k as usize + 2] += 1;
         }
-        for b in 0..bins {
-            count[b + 1] += count[b];
+        for b in 2..bins + 2 {
+            slots[b] += slots[b - 1];
         }
-        let mut fill = count.clone();
         let mut order = vec![0u32; units.len()];
         for (i, &k) in keys.iter().enumerate() {
-            order[fill[k] as usize] = i as u32;
-            fill[k] += 1;
+            let at = &mut slots[k as usize + 1];
+            order[*at as usize] = i as u32;
+            *at += 1;
         }
+        slots.truncate(bins + 1);
         let sorted = order.iter().map(|&i| units[i as usize]).collect();
-        UnitGrid { dim, inv_h, start: count, order, sorted }
+        UnitGrid { dim, inv_h, start: slots, order, sorted }
     }
 
     fn coord(dim: usize, inv_h: f64, x: f64) -> usize {
