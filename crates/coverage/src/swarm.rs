@@ -360,9 +360,10 @@ impl SwarmEvaluation {
 
     /// u_{i,t} of every agent under `law` (see [`crate::laws`]).
     pub fn tangential_velocities(&self, law: Law, kappa: f64) -> Result<Vec<Vec3>, CoverageError> {
-        let w: Vec<Vec3> = self.integrals.iter().map(|c| tracking_term(c, kappa)).collect();
+        let n = self.integrals.len();
+        let w = par_map(n, |i| tracking_term(&self.integrals[i], kappa));
         Ok(match law {
-            Law::Lloyd => self.integrals.iter().map(|c| c.centroid_offset() * kappa).collect(),
+            Law::Lloyd => par_map(n, |i| self.integrals[i].centroid_offset() * kappa),
             Law::TvdD0 => w,
             Law::TvdD1 => add(&w, &self.jacobian_times(&w)),
             Law::TvdD1Tangent => {
@@ -513,15 +514,11 @@ pub fn velocities(
         )));
     }
     let tangential = eval.tangential_velocities(law, gains.kappa)?;
-    Ok(positions
-        .iter()
-        .zip(radii)
-        .zip(tangential)
-        .map(|((x, &r_i), u_t)| {
-            let u_n = normal_term(dome, x, r_i, gains.kappa_n);
-            compose(u_t * (r_i / dome.radius), u_n, target_velocity, max_speed)
-        })
-        .collect())
+    Ok(par_map(positions.len(), |i| {
+        let (x, r_i) = (&positions[i], radii[i]);
+        let u_n = normal_term(dome, x, r_i, gains.kappa_n);
+        compose(tangential[i] * (r_i / dome.radius), u_n, target_velocity, max_speed)
+    }))
 }
 
 #[cfg(test)]
