@@ -5,7 +5,7 @@ use cinedome_coverage::geometry::Vec3;
 
 /// min_{i≠j} ‖x_i − x_j‖, or +∞ for fewer than two agents (and for non-finite input).
 ///
-/// Buckets the points in a grid of cell size h (first guess: the mean spacing of N points
+/// Buckets the points in a grid of cell size h (first guess: 2.6 mean spacings of N points
 /// spread over the bounding box's largest face) and searches the 27 neighbouring cells; if
 /// no pair is closer than h, h doubles and the search repeats.
 pub fn min_separation(points: &[Vec3]) -> f64 {
@@ -22,8 +22,10 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
         });
     let ext = hi - lo;
     let face = (ext.x * ext.y).max(ext.y * ext.z).max(ext.x * ext.z);
-    // twice the mean spacing of N points spread over that face: one pass in practice
-    let mut h = 2.0 * (face / points.len() as f64).sqrt().max(ext.max() * 1e-9);
+    // 2.6 mean spacings of N points spread over that face: one pass in practice, and few
+    // enough cells that their own work stays below the pairs' (on scale-10000's dome, h =
+    // 5.2 m took 0.8 ms a step where 4 m took 1.0 and 3 m 1.8)
+    let mut h = 2.6 * (face / points.len() as f64).sqrt().max(ext.max() * 1e-9);
     if h <= 0.0 {
         return 0.0; // every point coincides
     }
@@ -98,23 +100,27 @@ impl Grid {
             ((at(q.x, dims[0]) * dims[1] + at(q.y, dims[1])) * dims[2] + at(q.z, dims[2])) as u32
         };
         let cells: Vec<u32> = points.iter().map(index).collect();
-        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+        // counting sort as in the coverage crate's `UnitGrid`: cell c's count in slot
+        // c + 2, prefix sums, then the scatter advances slot c + 1 from c's first place to
+        // c + 1's, so that slots 0..=cells are the starts
+        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 2];
         for &c in &cells {
-            start[c as usize + 1] += 1;
+            start[c as usize + 2] += 1;
         }
-        let mut occupied = Vec::new();
-        for c in 0..start.len() - 1 {
-            if start[c + 1] > 0 {
-                occupied.push(c as u32);
-            }
-            start[c + 1] += start[c];
+        for c in 2..start.len() {
+            start[c] += start[c - 1];
         }
-        let mut fill = start.clone();
         let mut sorted = vec![Vec3::zeros(); points.len()];
+        let mut sorted_cells = vec![0u32; points.len()];
         for (p, &c) in points.iter().zip(&cells) {
-            sorted[fill[c as usize] as usize] = *p;
-            fill[c as usize] += 1;
+            let at = &mut start[c as usize + 1];
+            (sorted[*at as usize], sorted_cells[*at as usize]) = (*p, c);
+            *at += 1;
         }
+        start.pop();
+        // the occupied cells from the sorted points: O(N), not a scan of every cell
+        let mut occupied = sorted_cells;
+        occupied.dedup();
         Grid { h, dims, start, sorted, occupied }
     }
 
