@@ -48,9 +48,10 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
 const MOST_RUN: usize = 32;
 
 /// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature, in runs of
-/// up to [`MOST_RUN`] consecutive indices (at least 64 runs), with `ahead(a_{i+1}, c_{i+1})` called before each
-/// `f(i, …)` (so that the next element's memory can be asked for early); the error of the
-/// lowest i, if any (as a sequential loop would report).
+/// up to [`MOST_RUN`] consecutive indices (at least 64 runs), with `ahead(a_{i+1},
+/// c_{i+1})` called before each `f(i, …)` (so that the next element's memory can be
+/// asked for early); the error of the lowest i, if any (as a sequential loop would
+/// report).
 fn par_update<A, B, C, P, F>(
     a: &mut [A],
     b: &mut [B],
@@ -217,7 +218,7 @@ impl SwarmEvaluator {
         cells: &mut Vec<GeodesicCell>,
     ) -> Result<(), CoverageError> {
         let sites = self.prepare(dome, positions, cells)?;
-        let mut none = vec![(); cells.len()];
+        let mut none = vec![(); cells.len()]; // no third list (zero-sized: no allocation)
         let ahead = |cell: &GeodesicCell, _: &()| cell.prefetch();
         par_update(cells, &mut self.last_radius, &mut none, ahead, |i, cell, radius, ()| {
             sites.rebuild(i, cell, radius)
