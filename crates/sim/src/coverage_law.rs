@@ -45,9 +45,9 @@ pub struct CoverageController {
     evaluator: SwarmEvaluator,
     radii: Vec<f64>,
     eval_positions: Vec<Vec3>,
+    /// The last step's dome, time and evaluation (for [`Controller::snapshot`]), whose
+    /// storage the next step evaluates into.
     last: Option<(Hemisphere, f64, SwarmEvaluation)>,
-    /// The evaluation before `last`, whose storage the next step reuses.
-    spare: SwarmEvaluation,
     /// Seconds in evaluate / commands / metrics.
     times: [f64; 3],
 }
@@ -73,7 +73,6 @@ impl CoverageController {
             radii: vec![scenario.dome.radius; scenario.swarm.n],
             eval_positions: Vec::with_capacity(scenario.swarm.n),
             last: None,
-            spare: SwarmEvaluation::default(),
             times: [0.0; 3],
         })
     }
@@ -94,7 +93,7 @@ impl Controller for CoverageController {
     ) -> Result<ControlStep, SimError> {
         let clamped = clamp_to_dome(dome, positions, &mut self.eval_positions);
         let clock = Instant::now();
-        let mut eval = std::mem::take(&mut self.spare);
+        let mut eval = self.last.take().map(|(_, _, eval)| eval).unwrap_or_default();
         self.evaluator
             .evaluate_into(
                 dome,
@@ -140,9 +139,7 @@ impl Controller for CoverageController {
         let clock = Instant::now();
         let m = metrics(dome, positions, &eval);
         self.times[2] += clock.elapsed().as_secs_f64();
-        if let Some((_, _, previous)) = self.last.replace((*dome, t, eval)) {
-            self.spare = previous;
-        }
+        self.last = Some((*dome, t, eval));
         Ok(ControlStep { commands, e_s: m.e_s, e_cvt: m.e_cvt, cost: m.cost, clamped })
     }
 
