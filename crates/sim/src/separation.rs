@@ -86,7 +86,8 @@ impl Grid {
     fn new(points: &[Vec3], lo: &Vec3, ext: &Vec3, mut h: f64) -> Self {
         let most = MOST_CELLS_PER_POINT * points.len() + 4096;
         let dims = loop {
-            let dim = |e: f64| (e / h) as usize + 1;
+            // saturating: a huge extent in h counts as too many cells, and h doubles
+            let dim = |e: f64| ((e / h) as usize).saturating_add(1);
             let dims = [dim(ext.x), dim(ext.y), dim(ext.z)];
             let total = dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
             if total.is_some_and(|t| t <= most) {
@@ -223,8 +224,11 @@ mod tests {
             .map(|k| Vec3::new((k * k % 997) as f64 + 0.001 * k as f64, 0.0, 0.0))
             .collect();
         let ext = Vec3::new(997.0, 0.0, 0.0);
-        let grid = Grid::new(&points, &Vec3::zeros(), &ext, 2e-6);
-        assert!(grid.start.len() <= MOST_CELLS_PER_POINT * points.len() + 4097);
+        for h in [2e-6, 1e-300] {
+            // 1e-300: 1e303 cells along x, more than usize holds
+            let grid = Grid::new(&points, &Vec3::zeros(), &ext, h);
+            assert!(grid.start.len() <= MOST_CELLS_PER_POINT * points.len() + 4097, "h = {h}");
+        }
         assert_eq!(min_separation(&points), brute_force(&points));
     }
 
