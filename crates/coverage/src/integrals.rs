@@ -42,14 +42,14 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedRule, extent_range, fan_midpoint_reach, geometry_envelope, half_det, integrate_arc,
-    integrate_regions, kronrod_gauss_separately,
+    TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc, integrate_regions,
+    kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
 pub const DEGENERATE_MASS_RATIO: f64 = 0.1;
 
-/// Fan triangles longer than this (radians) are split before integration.
+/// A cell's triangles are at most this long (radians): see [`cell_triangles`].
 const MAX_TRIANGLE_EDGE: f64 = 1.0;
 
 /// What to compute beyond mass, centroid and cost.
@@ -599,17 +599,28 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
     }
 }
 
-/// The fan triangles (site, v_k, v_k+1) into `out`, split until every edge is at most
-/// `MAX_TRIANGLE_EDGE`; whether any was split (then a triangle need not hold the site).
-fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
+/// A cell's triangles into `out`, for the quadrature: a cell within
+/// ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its n vertices
+/// ([`polygon_triangles`]); a wider one (small swarms) into the fan (site, v_k, v_k+1),
+/// split until every edge is at most `MAX_TRIANGLE_EDGE`. Every triangle lies in the
+/// cell, so its midpoint is within the security angle of the site.
+///
+/// The n − 2 triangles hold 2/3 of a hexagon's fan's nodes where they take the same
+/// rule. They are wider (√3 R for a regular hexagon of circumradius R, against R), which
+/// the a-priori model sees in their extents and meets with a higher rule where it must
+/// (its envelope test covers triangles that do not hold the site). At N = 10,000 and
+/// rel-tol 1e-8 the worst centroid error against a refined run grew from 1.8e-10 to
+/// 8.3e-10 of the cell's size on scale-10000's density, and from 2.9e-10 to 9.6e-10 on
+/// the paper's; the mean fell, from 1.0e-11 to 7.5e-12 and from 2.0e-11 to 8.0e-12.
+fn cell_triangles(cell: &GeodesicCell, ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
     let site = *cell.site();
     let verts = cell.vertices();
     out.clear();
-    let fan = (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]);
-    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE {
-        out.extend(fan); // every edge is at most 2R: nothing to split
-        return false;
+    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE && verts.len() >= 3 {
+        polygon_triangles(verts, ring, out); // every edge is at most 2R: nothing to split
+        return;
     }
+    let fan = (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]);
     let mut todo: Vec<[Vec3; 3]> = fan.collect();
     while let Some(t) = todo.pop() {
         let longest = [(0, 1), (1, 2), (2, 0)]
@@ -624,7 +635,41 @@ fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
             out.push(t);
         }
     }
-    true
+}
+
+/// The n − 2 triangles of a convex polygon (n ≥ 3, counter-clockwise) into `out`, each
+/// counter-clockwise: the ears (v_2k, v_2k+1, v_2k+2) around the ring, then the same over
+/// the polygon of the vertices they keep, until one triangle (or none) is left. A
+/// hexagon gives three ears and the triangle of every other vertex, not the slivers of
+/// a fan from one vertex. `ring` is scratch.
+fn polygon_triangles(verts: &[Vec3], ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
+    debug_assert!(verts.len() >= 3);
+    ring.clear();
+    ring.extend(0..verts.len() as u32);
+    let at = |k: u32| verts[k as usize];
+    loop {
+        let m = ring.len();
+        if m == 3 {
+            out.push([at(ring[0]), at(ring[1]), at(ring[2])]);
+            return;
+        }
+        // the kept vertices are written over the front of the ring: place k/2 is
+        // never one that an ear still reads (k, k + 1, k + 2, or 0, which stays)
+        let (mut kept, mut k) = (0, 0);
+        while k + 2 <= m {
+            out.push([at(ring[k]), at(ring[k + 1]), at(ring[(k + 2) % m])]);
+            ring[kept] = ring[k];
+            (kept, k) = (kept + 1, k + 2);
+        }
+        if k < m {
+            ring[kept] = ring[k];
+            kept += 1;
+        }
+        if kept < 3 {
+            return; // the last ear closed the ring
+        }
+        ring.truncate(kept);
+    }
 }
 
 /// Per-thread buffers of [`integrate_frozen`], kept between cells so that a swarm's
@@ -633,6 +678,8 @@ fn fan_triangles(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
 struct CellScratch {
     features: Vec<DensityFeature>,
     triangles: Vec<[Vec3; 3]>,
+    /// Scratch of [`polygon_triangles`].
+    ring: Vec<u32>,
     /// Each triangle's extent and a-priori plan.
     plans: Vec<(f64, Plan)>,
     regions: Vec<Region<AREA_K>>,
@@ -671,13 +718,14 @@ pub fn integrate_frozen<F: FrozenDensity>(
     with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, Vec::new()))
 }
 
-/// `work` with this thread's [`CellScratch`], taken (not borrowed: nothing is held
-/// across the work) and put back.
+/// `work` with this thread's [`CellScratch`], borrowed in place (moving its eight lists
+/// out and back cost ~1 % of a 10,000-agent step), or with fresh buffers should it be in
+/// use already (a density whose sampling integrates a cell itself).
 fn with_scratch<R>(work: impl FnOnce(&mut CellScratch) -> R) -> R {
-    let mut scratch = SCRATCH.with(|s| s.take());
-    let out = work(&mut scratch);
-    SCRATCH.with(|s| *s.borrow_mut() = scratch);
-    out
+    SCRATCH.with(|s| match s.try_borrow_mut() {
+        Ok(mut scratch) => work(&mut scratch),
+        Err(_) => work(&mut CellScratch::default()),
+    })
 }
 
 /// [`integrate_frozen`] over `out`, reusing its list of neighbour Jacobian blocks (the
@@ -705,8 +753,17 @@ fn integrate_with<F: FrozenDensity>(
 ) -> CellIntegrals {
     let r = dome.radius;
     let site = *cell.site();
-    let CellScratch { features, triangles, plans, regions, refinement, arcs, arc_owners, arc_sums } =
-        scratch;
+    let CellScratch {
+        features,
+        triangles,
+        ring,
+        plans,
+        regions,
+        refinement,
+        arcs,
+        arc_owners,
+        arc_sums,
+    } = scratch;
     let ln_scale = density.scale_and_features(cell, features);
     let features = &features[..];
     let size = cell.security_angle().max(1e-12);
@@ -730,13 +787,13 @@ fn integrate_with<F: FrozenDensity>(
         floor: crate::fastmath::exp(density.ln_floor() - ln_scale),
     };
 
-    let split = fan_triangles(cell, triangles);
+    cell_triangles(cell, ring, triangles);
     let rules = Rules::get();
-    let reach = if split { size } else { fan_midpoint_reach(size) };
-    let fan_rule = f
+    // every triangle is in the cell: its midpoint is within `size` of the site
+    let cell_rule = f
         .trust_tol
-        .and_then(|tol| Plan::a_priori_fan(features, &site, reach, extent_range(triangles), tol));
-    let (acc, triangles) = if let Some(rule) = fan_rule {
+        .and_then(|tol| Plan::a_priori_cell(features, &site, size, extent_range(triangles), tol));
+    let (acc, triangles) = if let Some(rule) = cell_rule {
         // every triangle's own plan is this rule: planning each is skipped
         let lanes = rules.trusted(rule);
         (f.trusted_triangles(triangles, |_| lanes), triangles.len())
@@ -753,7 +810,7 @@ fn integrate_with<F: FrozenDensity>(
             let rule = |k: usize| rules.trusted(trusted(&plans[k]).unwrap_or(TrustedRule::High));
             (f.trusted_triangles(triangles, rule), triangles.len())
         } else {
-            // First pass: every fan triangle once, for the tolerance's scale and T/m.
+            // First pass: every triangle once, for the tolerance's scale and T/m.
             regions.clear();
             Region::push_planned(regions, triangles, plans, 0, cfg.max_depth, &f);
             let plain_est: f64 = regions.iter().map(|r| r.high[PLAIN]).sum();
@@ -898,19 +955,51 @@ mod tests {
         }
     }
 
-    /// Where the fan's bounds name a rule, it is every triangle's own plan, and where the
+    /// A cell's n − 2 triangles cover it: counter-clockwise, made of its vertices, their
+    /// solid angles summing to the cell's, for cells of 3 to over 9 vertices; and the
+    /// ring's scratch carries nothing from one cell to the next.
+    #[test]
+    fn a_cells_triangles_cover_it() {
+        let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
+        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
+        let positions: Vec<Vec3> = (0..400)
+            .map(|_| dome.point_at(Spherical { polar: 1.5 * rnd().sqrt(), azimuth: TAU * rnd() }))
+            .collect();
+        let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
+            .cells(&dome, &positions)
+            .unwrap();
+        let (mut tris, mut ring) = (Vec::new(), Vec::new());
+        let mut sides = std::collections::BTreeSet::new();
+        for cell in &cells {
+            let n = cell.vertices().len();
+            sides.insert(n);
+            cell_triangles(cell, &mut ring, &mut tris);
+            assert_eq!(tris.len(), n - 2, "{n} vertices");
+            let mut total = 0.0;
+            for tri in &tris {
+                assert!(half_det(tri) > 0.0, "a clockwise triangle of {n}");
+                assert!(tri.iter().all(|v| cell.vertices().contains(v)));
+                total += crate::cell::triangle_solid_angle(&tri[0], &tri[1], &tri[2]);
+            }
+            let area = cell.solid_angle();
+            assert!((total - area).abs() <= 1e-12 * area, "{n} vertices: {total} vs {area}");
+        }
+        assert!(sides.first() <= Some(&4) && sides.last() >= Some(&9), "sides {sides:?}");
+    }
+
+    /// Where the cell's bounds name a rule, it is every triangle's own plan, and where the
     /// arcs' bound trusts Gauss–Legendre 5, so does every arc's own plan: swarms of 20
-    /// (split fans), 300 and 3,000 over hot spots from sharp to wide, with and without a
-    /// floor, at two tolerances; and every triangle's midpoint is within the reach the
-    /// bounds were given. Where they name Dunavant, a triangle's own plan may be
+    /// (wide cells, as fans), 300 and 3,000 over hot spots from sharp to wide, with and
+    /// without a floor, at two tolerances; and every triangle's midpoint is within the
+    /// reach the bounds were given (the security angle). Where they name Dunavant, a triangle's own plan may be
     /// Gatermann (both trusted). The bounds must also decide (each rule) in one cell of
     /// five, or the path is dead (here they decide in none to half of the cells, by
     /// density).
     #[test]
-    fn a_fan_rule_is_every_triangles_own_plan() {
+    fn a_cell_rule_is_every_triangles_own_plan() {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
-        let (mut cells_seen, mut decided, mut lows, mut highs, mut splits) = (0, 0, 0, 0, 0);
+        let (mut cells_seen, mut decided, mut lows, mut highs, mut fans) = (0, 0, 0, 0, 0);
         let (mut mids, mut highs_over_mids) = (0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
@@ -937,13 +1026,13 @@ mod tests {
             let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
                 .cells(&dome, &positions)
                 .unwrap();
-            let (mut features, mut tris) = (Vec::new(), Vec::new());
+            let (mut features, mut tris, mut ring) = (Vec::new(), Vec::new(), Vec::new());
             for cell in cells.iter().step_by((n / 300).max(1)) {
                 density.scale_and_features(cell, &mut features);
-                let split = fan_triangles(cell, &mut tris);
-                splits += usize::from(split);
+                cell_triangles(cell, &mut ring, &mut tris);
                 let size = cell.security_angle().max(1e-12);
-                let reach = if split { size } else { fan_midpoint_reach(size) };
+                fans += usize::from(size > 0.5 * MAX_TRIANGLE_EDGE);
+                let reach = size;
                 for tri in &tris {
                     let mid = tri.iter().sum::<Vec3>().normalize();
                     let d = crate::geometry::angle_between(cell.site(), &mid);
@@ -967,9 +1056,12 @@ mod tests {
                             assert_eq!(own, expected, "arc: N = {n}, σ = {sigma}, tol {tol}");
                         }
                     }
-                    let fan =
-                        Plan::a_priori_fan(&features, cell.site(), reach, extent_range(&tris), tol);
-                    let Some(rule) = fan else { continue };
+                    let bounds = (reach, extent_range(&tris));
+                    let Some(rule) =
+                        Plan::a_priori_cell(&features, cell.site(), bounds.0, bounds.1, tol)
+                    else {
+                        continue;
+                    };
                     decided += 1;
                     match rule {
                         TrustedRule::Low => lows += 1,
@@ -1001,8 +1093,8 @@ mod tests {
             }
         }
         assert!(
-            lows > 0 && mids > 0 && highs > 0 && 5 * decided > cells_seen && splits > 0,
-            "{lows} + {mids} + {highs} of {cells_seen}, {splits} split fans"
+            lows > 0 && mids > 0 && highs > 0 && 5 * decided > cells_seen && fans > 0,
+            "{lows} + {mids} + {highs} of {cells_seen}, {fans} fans"
         );
         assert!(highs_over_mids > 0, "Dunavant is never named over Gatermann");
         assert!(
@@ -1033,10 +1125,10 @@ mod tests {
             .cells(&dome, &positions)
             .unwrap();
         let rules = Rules::get();
-        let (mut features, mut tris) = (Vec::new(), Vec::new());
+        let (mut features, mut tris, mut ring) = (Vec::new(), Vec::new(), Vec::new());
         for (cell, jacobian) in cells.iter().zip([true, false].into_iter().cycle()) {
             let ln_scale = density.scale_and_features(cell, &mut features);
-            fan_triangles(cell, &mut tris);
+            cell_triangles(cell, &mut ring, &mut tris);
             let f = AreaIntegrand {
                 site: *cell.site(),
                 density: &density,

@@ -9,9 +9,9 @@
 //!   see `Smoothness`), a single rule is used when its measured error model is
 //!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 12-point
 //!   degree-7 rule of Gatermann (1988), else the 16-point degree-8 rule of Dunavant (1985)
-//!   (`TrustedRule`); Gauss–Legendre 5 on arcs. A cell's fan of triangles is planned at
-//!   once where bounds of their models over the fan name every triangle's rule
-//!   (`Plan::a_priori_fan`). Two neighbouring triangles under Gatermann's rule share the
+//!   (`TrustedRule`); Gauss–Legendre 5 on arcs. A cell's triangles are planned at once
+//!   where bounds of their models over the cell name every triangle's rule
+//!   (`Plan::a_priori_cell`). Two neighbouring triangles under Gatermann's rule share the
 //!   last, half-full chunk of their nodes.
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
 //!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
@@ -27,7 +27,7 @@ use crate::geometry::Vec3;
 mod model;
 mod rules;
 
-pub(crate) use model::{PLAN_LANES, Plan, TrustedRule, fan_midpoint_reach, geometry_envelope};
+pub(crate) use model::{PLAN_LANES, Plan, TrustedRule, geometry_envelope};
 pub(crate) use rules::GL5;
 use rules::{GK7, GK15, SHORT_ARC};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};
@@ -39,7 +39,7 @@ pub struct QuadratureConfig {
     /// Relative tolerance: target error of the mass relative to the cell's ∫φ, and of
     /// the centroid relative to the cell's size.
     pub rel_tol: f64,
-    /// Maximum number of 4-way subdivisions of a fan triangle (or bisections of an arc).
+    /// Maximum number of 4-way subdivisions of a cell's triangle (or bisections of an arc).
     pub max_depth: u32,
     /// Most triangles added per cell by error-driven refinement (refinement forced by a
     /// narrow hot spot is bounded by `max-depth` alone). Reached where the density varies

@@ -68,9 +68,8 @@ impl Plan {
 impl Plan {
     /// The rule that [`Plan::a_priori`] would trust on every one of a cell's triangles,
     /// when bounds of their models decide it without planning each one: every triangle's
-    /// midpoint lies within `reach` of `site` (the security angle R, or
-    /// [`fan_midpoint_reach`] of it for an unsplit fan), and their extents are within
-    /// `sizes` = (least, largest).
+    /// midpoint lies within `reach` of `site` (the security angle R: the triangles are
+    /// in the cell), and their extents are within `sizes` = (least, largest).
     ///
     /// The model grows with a region's extent and with its midpoint's distance to a
     /// feature where the slope is taken, and shrinks with that distance where the
@@ -82,7 +81,7 @@ impl Plan {
     /// the lower bound trusts Gatermann: every triangle trusts Dunavant then, though some
     /// would Gatermann. `None` (a feature may be unresolved, or the bounds do not
     /// decide): plan each triangle.
-    pub(crate) fn a_priori_fan(
+    pub(crate) fn a_priori_cell(
         features: &[DensityFeature],
         site: &Vec3,
         reach: f64,
@@ -120,7 +119,7 @@ impl Plan {
     /// each one: every arc's midpoint lies within `reach` of `site` (the security angle:
     /// the arcs bound the cell) and no arc is longer than `longest`. The bound takes the
     /// longest arc, the farthest distance for the slope and the nearest for the share and
-    /// the resolution test, as [`Plan::a_priori_fan`]'s upper bound does.
+    /// the resolution test, as [`Plan::a_priori_cell`]'s upper bound does.
     pub(crate) fn a_priori_arcs(
         features: &[DensityFeature],
         site: &Vec3,
@@ -134,23 +133,6 @@ impl Plan {
             upper.add_at(f, (d + reach, (d - reach).max(0.0)), longest);
         }
         !upper.unresolved && trusted_arc(&upper, tol)
-    }
-}
-
-/// How far from the site s the midpoint normalize(s + a + b) of a fan triangle (s, a, b)
-/// can be when a and b are within `reach` = R ≤ π/2 of s: with s the pole, its tangent is
-/// |a_t + b_t| / (1 + a_z + b_z) ≤ 2 sin R / (1 + 2 cos R), and that angle is
-/// R (2/3 + R²/81 + …): at most 0.67 R up to R = 0.5 (0.66971 R there), the cells whose fan
-/// is not split. [`Smoothness`] measures a region from its midpoint, so the fan's bounds
-/// need only this.
-pub(crate) fn fan_midpoint_reach(reach: f64) -> f64 {
-    if reach <= 0.5 {
-        0.67 * reach
-    } else if reach <= std::f64::consts::FRAC_PI_2 {
-        let (sin, cos) = reach.sin_cos();
-        (2.0 * sin).atan2(1.0 + 2.0 * cos).min(reach)
-    } else {
-        reach
     }
 }
 
@@ -315,7 +297,7 @@ impl Smoothness {
     /// [`Smoothness::add`] with the midpoint's distance to the feature's centre taken as
     /// `far_d` where the slope is measured and `near_d` where the share and the
     /// resolution are: the same value for one region, the ends of a range for a bound
-    /// over many (see [`Plan::a_priori_fan`]).
+    /// over many (see [`Plan::a_priori_cell`]).
     #[inline(always)]
     fn add_at(&mut self, f: &DensityFeature, (far_d, near_d): (f64, f64), size: f64) {
         self.unresolved |= size > 1.5 * f.width && near_d < size + 6.0 * f.width;
@@ -345,7 +327,9 @@ impl Smoothness {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Chord, GL5, Integrand, Rules, apply_rule, arc_segment, axpy, extent};
+    use super::super::{
+        Chord, GL5, Integrand, Rules, apply_rule, arc_segment, axpy, extent, half_det,
+    };
     use super::*;
     use std::f64::consts::TAU;
 
@@ -390,33 +374,6 @@ mod tests {
             axpy(&mut acc, 1.0, &uniformly_refined(child, f, depth - 1));
         }
         acc
-    }
-
-    /// The fan's midpoint reach bounds the midpoints of (s, a, b) with a, b within R of
-    /// s, sampled up to π/2, and its 0.67 R form stays above the closed form up to 0.5.
-    #[test]
-    fn fan_midpoints_are_within_their_reach() {
-        let mut rnd = crate::testing::uniform(0x2545_f491_4f6c_dd1d);
-        let mut tightest = 0.0f64;
-        for k in 1..=400 {
-            let reach = std::f64::consts::FRAC_PI_2 * k as f64 / 400.0;
-            let (sin, cos) = reach.sin_cos();
-            let closed = (2.0 * sin).atan2(1.0 + 2.0 * cos);
-            assert!(fan_midpoint_reach(reach) >= closed, "R = {reach}");
-            for _ in 0..50 {
-                let corner = |r: f64, a: f64| {
-                    let d = reach * r;
-                    Vec3::new(d.sin() * a.cos(), d.sin() * a.sin(), d.cos())
-                };
-                let (ra, aa, ab) = (rnd().sqrt(), TAU * rnd(), TAU * rnd());
-                let (a, b) = (corner(ra, aa), corner(1.0, ab));
-                let mid = (Vec3::z() + a + b).normalize();
-                let d = crate::geometry::angle_between(&Vec3::z(), &mid);
-                assert!(d <= fan_midpoint_reach(reach) * (1.0 + 1e-12), "R = {reach}: {d}");
-                tightest = tightest.max(d / fan_midpoint_reach(reach));
-            }
-        }
-        assert!(tightest > 0.99, "the bound is loose: {tightest}");
     }
 
     /// Triangles planned together get the plans, and the very models, of triangles
@@ -465,7 +422,8 @@ mod tests {
     /// The a-priori error model of [`TrustedRule`] is an upper envelope of the real
     /// errors: Gaussian hot spots of widths 0.01–1 rad, alone and over floors of 1e-4 to 1
     /// of their peak (the share-weighted form), from their peak to 60 widths away,
-    /// on site-anchored triangles up to 1.5 widths (larger ones near a hot spot are split
+    /// on triangles up to 1.5 widths, anchored at the site (a fan's) or not (like a
+    /// cell's n − 2 triangles, whose moments are taken about a site that may be outside) (larger ones near a hot spot are split
     /// by [`Plan::must_split`] before any rule is trusted).
     #[test]
     fn trusted_rules_stay_within_their_error_model() {
@@ -477,7 +435,7 @@ mod tests {
         for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
-                    for _ in 0..12 {
+                    for sample in 0..24 {
                         let h = size_in_widths * width * (0.5 + 0.5 * rnd());
                         let site = Vec3::new(rnd() - 0.5, rnd() - 0.5, 1.0).normalize();
                         let e1 = site.cross(&Vec3::x()).normalize();
@@ -485,12 +443,26 @@ mod tests {
                         let a1 = TAU * rnd();
                         let a2 = a1 + 0.3 + 2.0 * rnd();
                         let corner = |a: f64, r: f64| site + (e1 * a.cos() + e2 * a.sin()) * r;
+                        let first = if sample % 2 == 0 {
+                            site // a triangle of a fan
+                        } else {
+                            // like one of a cell's n − 2 triangles: corners all around
+                            // the site, which need not be in it
+                            let a0 = a2 + 0.3 + (TAU - 0.6 - (a2 - a1)).max(0.0) * rnd();
+                            corner(a0, h * (0.3 + 0.7 * rnd())).normalize()
+                        };
                         let tri = [
-                            site,
+                            first,
                             corner(a1, h * (0.3 + 0.7 * rnd())).normalize(),
                             corner(a2, h * (0.3 + 0.7 * rnd())).normalize(),
                         ];
                         let size = extent(&tri);
+                        // the moments are scaled as a cell's: by the farthest the
+                        // triangle gets from the site (its extent, for a fan's)
+                        let reach = tri
+                            .iter()
+                            .map(|v| crate::geometry::angle_between(&site, v))
+                            .fold(size, f64::max);
                         let d = (distance_in_widths * width).min(2.4);
                         let dir = TAU * rnd();
                         let center = site * d.cos() + (e1 * dir.cos() + e2 * dir.sin()) * d.sin();
@@ -501,8 +473,13 @@ mod tests {
                             center,
                             inv_w2: 1.0 / (width * width),
                             site,
-                            inv_size: 1.0 / size,
+                            inv_size: 1.0 / reach,
                         };
+                        if half_det(&tri).abs() < 1e-3 * size * size {
+                            // a sliver: its own relative error is the rounding of its tiny
+                            // area (alike for all three rules), which a cell weighs by it
+                            continue;
+                        }
                         let exact = uniformly_refined(tri, &f, 3);
                         if exact[0] < 1e-250 {
                             continue; // underflow (production scales φ first)
