@@ -71,8 +71,6 @@ pub struct CellIntegrals {
     pub site: Vec3,
     /// u_i: the dome's outward unit normal at p_i.
     pub normal: Vec3,
-    /// Area of V_i (m², exact).
-    pub area: f64,
     /// ∫_{V_i} φ dq.
     pub plain_mass: f64,
     /// m_i (eq 14).
@@ -914,7 +912,6 @@ fn integrate_with<F: FrozenDensity>(
         agent: cell.agent(),
         site: p,
         normal: site,
-        area: cell.area(dome), // exact (the quadrature's area is only as good as rel_tol)
         plain_mass: plain * r2 * scale,
         mass,
         sigma: p * mass + t_phys * r,

@@ -77,7 +77,7 @@ pub fn evaluate_cells(input: &CellsInput) -> Result<CellsReport, CoverageError> 
         .map(|(c, cell)| AgentReport {
             id: c.agent,
             p: c.site,
-            area: c.area,
+            area: cell.area(&dome), // exact (a quadrature's is only as good as rel_tol)
             mass: c.mass,
             sigma: c.sigma,
             centroid: c.centroid,

@@ -23,7 +23,8 @@ fn one_agent_at_the_pole_with_uniform_density() {
     let c = integrate_cell(&d, &cell, &Uniform, 0.0, Derivatives::Full, &tight());
     let r: f64 = 4.0;
     // m = 2πr² ∫_0^{π/2} θ cosθ dθ = 2πr²(π/2 − 1);  H = 2πr⁴ ∫ θ² sinθ dθ = 2πr⁴(π − 2)
-    assert!((c.area - 2.0 * PI * r * r).abs() < 1e-10 * c.area);
+    let area = cell.area(&d);
+    assert!((area - 2.0 * PI * r * r).abs() < 1e-10 * area);
     assert!((c.mass - 2.0 * PI * r * r * (PI / 2.0 - 1.0)).abs() < 1e-10 * c.mass, "{}", c.mass);
     assert!((c.cost - 2.0 * PI * r.powi(4) * (PI - 2.0)).abs() < 1e-10 * c.cost, "{}", c.cost);
     assert!(c.centroid_offset().norm() < 1e-10, "c = p by symmetry");
@@ -47,8 +48,9 @@ fn symmetric_ring_around_the_pole() {
     assert_eq!(eval.cells[0].neighbour_ids(), (1..=k as u32).collect::<Vec<_>>());
     assert!(eval.integrals[0].centroid_offset().norm() < 1e-10);
     let ring = &eval.integrals[1..];
-    for c in ring {
-        assert!((c.area - ring[0].area).abs() < 1e-10 * c.area);
+    let area = eval.cells[1].area(&d);
+    for (c, cell) in ring.iter().zip(&eval.cells[1..]) {
+        assert!((cell.area(&d) - area).abs() < 1e-10 * area);
         assert!((c.mass - ring[0].mass).abs() < 1e-10 * c.mass);
         let off = c.centroid_offset();
         // the offset lies in the agent's meridian plane (spanned by z and p)
