@@ -87,12 +87,16 @@ impl UnitGrid {
                 let row = (i * self.dim + j) * self.dim;
                 let (k0, k1) = (row + lo(u.z), row + hi(u.z));
                 let (s, e) = (self.start[k0] as usize, self.start[k1 + 1] as usize);
+                // every site is written, and kept by advancing the end past it: no branch
+                // on a comparison that goes either way (a third of the sites pass)
+                let mut end = out.len();
+                out.resize(end + (e - s), (0, 0.0));
                 for (&idx, v) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
                     let d2 = (v - u).norm_squared();
-                    if d2 > inner2 && d2 <= outer2 {
-                        out.push((idx, d2));
-                    }
+                    out[end] = (idx, d2);
+                    end += usize::from(d2 > inner2 && d2 <= outer2);
                 }
+                out.truncate(end);
             }
         }
     }
