@@ -36,7 +36,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use serde::Serialize;
 
-use crate::cell::{Boundary, GeodesicCell};
+use crate::cell::GeodesicCell;
 use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
@@ -864,8 +864,8 @@ fn integrate_with<F: FrozenDensity>(
             arcs.clear();
             arc_owners.clear();
             for (k, nb) in cell.neighbours().iter().enumerate() {
-                for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
-                    arcs.push(Chord::between(&arc.start, &arc.end));
+                for (start, end) in cell.neighbour_arcs(nb.id) {
+                    arcs.push(Chord::between(start, end));
                     arc_owners.push(k);
                 }
             }
@@ -884,9 +884,9 @@ fn integrate_with<F: FrozenDensity>(
                     }
                 }
             } else {
-                for arc in cell.arcs().filter(|a| a.boundary == Boundary::Neighbour(nb.id)) {
+                for (start, end) in cell.neighbour_arcs(nb.id) {
                     let budget = arc_budget * nb.chord;
-                    let v = integrate_arc(&arc.start, &arc.end, &g, budget, cfg.max_depth);
+                    let v = integrate_arc(start, end, &g, budget, cfg.max_depth);
                     for (a, x) in sum.iter_mut().zip(v) {
                         *a += x;
                     }
@@ -903,7 +903,8 @@ fn integrate_with<F: FrozenDensity>(
             dc_dp_self += (gi - (delta / r) * bi.transpose()) * inv;
             dc_dp_neighbours.push((nb.id, -(gj - (delta / r) * bj.transpose()) * inv));
         }
-        dc_dp_neighbours.sort_by_key(|(id, _)| *id);
+        // ids are distinct: the unstable sort's order is the stable one's
+        dc_dp_neighbours.sort_unstable_by_key(|(id, _)| *id);
     }
 
     let mass = m_hat * r2 * scale;

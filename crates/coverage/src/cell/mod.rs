@@ -354,6 +354,19 @@ impl GeodesicCell {
         })
     }
 
+    /// The ends of the arcs on neighbour `id`'s bisector, in the boundary's order (one,
+    /// or the pieces of one): [`Self::arcs`] filtered, without building the others.
+    pub(crate) fn neighbour_arcs(&self, id: u32) -> impl Iterator<Item = (&Vec3, &Vec3)> + '_ {
+        let n = self.vertices.len();
+        let on = Boundary::Neighbour(id);
+        let ends = move |k: usize| (&self.vertices[k], &self.vertices[(k + 1) % n]);
+        self.boundaries
+            .iter()
+            .enumerate()
+            .filter(move |(_, b)| **b == on)
+            .map(move |(k, _)| ends(k))
+    }
+
     /// Delaunay neighbours: the agents whose bisectors bound the cell.
     pub fn neighbours(&self) -> &[CellNeighbour] {
         &self.neighbours
