@@ -41,9 +41,9 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc, integrate_regions,
-    kronrod_gauss_separately,
+    CellBounds, Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
+    Rules, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
+    integrate_regions, kronrod_gauss_separately,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -635,6 +635,20 @@ fn cell_triangles(cell: &GeodesicCell, ring: &mut Vec<u32>, out: &mut Vec<[Vec3;
     }
 }
 
+/// The fan (site, v_k, v_k+1) of a cell that [`cell_triangles`] cut into the n − 2
+/// triangles of its vertices, into `out`; false (and `out` unchanged) for a wider cell,
+/// whose triangles are a fan already.
+fn site_fan(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
+    let verts = cell.vertices();
+    if cell.security_angle() > 0.5 * MAX_TRIANGLE_EDGE || verts.len() < 3 {
+        return false;
+    }
+    let site = *cell.site();
+    out.clear();
+    out.extend((0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]));
+    true
+}
+
 /// The n − 2 triangles of a convex polygon (n ≥ 3, counter-clockwise) into `out`, each
 /// counter-clockwise: the ears (v_2k, v_2k+1, v_2k+2) around the ring, then the same over
 /// the polygon of the vertices they keep, until one triangle (or none) is left. A
@@ -788,20 +802,29 @@ fn integrate_with<F: FrozenDensity>(
     cell_triangles(cell, ring, triangles);
     let rules = Rules::get();
     // every triangle is in the cell: its midpoint is within `size` of the site
-    let cell_rule = f
-        .trust_tol
-        .and_then(|tol| Plan::a_priori_cell(features, &site, size, extent_range(triangles), tol));
-    let (acc, triangles) = if let Some(rule) = cell_rule {
+    let bound = |tris: &[[Vec3; 3]]| match f.trust_tol {
+        Some(tol) => Plan::a_priori_cell(features, &site, size, extent_range(tris), tol),
+        None => CellBounds::MayRefine,
+    };
+    let mut bounds = bound(triangles);
+    if bounds == CellBounds::MayRefine && site_fan(cell, triangles) {
+        // some of the n − 2 triangles may have to be refined: the site's fan, of narrower
+        // triangles, may trust a rule on each, and otherwise refines from narrower ones
+        // (a cell wide against the density's scale: the bench's agent, at rel-tol 1e-8,
+        // took 5.3 µs over the n − 2 triangles and 4.0 over its fan)
+        bounds = bound(triangles);
+    }
+    let (acc, triangles) = if let CellBounds::Every(rule) = bounds {
         // every triangle's own plan is this rule: planning each is skipped
         let lanes = rules.trusted(rule);
         (f.trusted_triangles(triangles, |_| lanes), triangles.len())
     } else {
-        plans.clear();
-        Region::plan_all(triangles, &f, plans);
         let trusted = |(_, plan): &(f64, Plan)| {
             let forced = cfg.max_depth > 0 && plan.must_split;
             plan.rule.filter(|_| !forced)
         };
+        plans.clear();
+        Region::plan_all(triangles, &f, plans);
         if plans.iter().all(|p| trusted(p).is_some()) {
             // no triangle to refine: only the total is needed (every plan trusts a rule:
             // the default is never taken)
@@ -985,20 +1008,21 @@ mod tests {
         assert!(sides.first() <= Some(&4) && sides.last() >= Some(&9), "sides {sides:?}");
     }
 
-    /// Where the cell's bounds name a rule, it is every triangle's own plan, and where the
-    /// arcs' bound trusts Gauss–Legendre 5, so does every arc's own plan: swarms of 20
-    /// (wide cells, as fans), 300 and 3,000 over hot spots from sharp to wide, with and
-    /// without a floor, at two tolerances; and every triangle's midpoint is within the
-    /// reach the bounds were given (the security angle). Where they name Dunavant, a triangle's own plan may be
-    /// Gatermann (both trusted). The bounds must also decide (each rule) in one cell of
-    /// five, or the path is dead (here they decide in none to half of the cells, by
-    /// density).
+    /// Where the cell's bounds name a rule, it is every triangle's own plan (over the
+    /// n − 2 triangles and over the site's fan), where they are mixed every triangle's
+    /// own plan trusts some rule, and where the arcs' bound trusts Gauss–Legendre 5, so
+    /// does every arc's own plan: swarms of 20 (wide cells, as fans), 300 and 3,000 over
+    /// hot spots from sharp to wide, with and without a floor, at two tolerances; and
+    /// every triangle's midpoint is within the reach the bounds were given (the security
+    /// angle). Where they name Dunavant, a triangle's own plan may be Gatermann (both
+    /// trusted). The bounds must also decide (each rule) in one cell of five, or the path
+    /// is dead (here they decide in none to half of the cells, by density).
     #[test]
     fn a_cell_rule_is_every_triangles_own_plan() {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut fans) = (0, 0, 0, 0, 0);
-        let (mut mids, mut highs_over_mids) = (0, 0);
+        let (mut mids, mut highs_over_mids, mut mixed) = (0, 0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
@@ -1054,39 +1078,63 @@ mod tests {
                             assert_eq!(own, expected, "arc: N = {n}, σ = {sigma}, tol {tol}");
                         }
                     }
-                    let bounds = (reach, extent_range(&tris));
-                    let Some(rule) =
-                        Plan::a_priori_cell(&features, cell.site(), bounds.0, bounds.1, tol)
-                    else {
-                        continue;
-                    };
-                    decided += 1;
-                    match rule {
-                        TrustedRule::Low => lows += 1,
-                        TrustedRule::Mid => mids += 1,
-                        TrustedRule::High => highs += 1,
-                    }
-                    let mut any_mid = false;
-                    for tri in &tris {
-                        let own = Plan::a_priori(
+                    // the n − 2 triangles, then the site's fan (their fallback)
+                    let mut fan = Vec::new();
+                    let both = if site_fan(cell, &mut fan) { 2 } else { 1 };
+                    for tris in [&tris, &fan].into_iter().take(both) {
+                        let bounds = (reach, extent_range(tris));
+                        let own = |tri: &[Vec3; 3]| {
+                            Plan::a_priori(
+                                &features,
+                                tri,
+                                extent_range(&[*tri]).1,
+                                Some(tol),
+                                false,
+                            )
+                        };
+                        let rule = match Plan::a_priori_cell(
                             &features,
-                            tri,
-                            extent_range(&[*tri]).1,
-                            Some(tol),
-                            false,
-                        );
-                        // Dunavant is named where some triangles would take Gatermann
-                        let as_own =
-                            if rule == TrustedRule::High && own.rule == Some(TrustedRule::Mid) {
+                            cell.site(),
+                            bounds.0,
+                            bounds.1,
+                            tol,
+                        ) {
+                            CellBounds::Every(rule) => rule,
+                            CellBounds::Mixed => {
+                                // every triangle trusts some rule: none is refined
+                                mixed += 1;
+                                for tri in tris {
+                                    let own = own(tri);
+                                    assert!(!own.must_split && own.rule.is_some(), "{own:?}");
+                                }
+                                continue;
+                            }
+                            CellBounds::MayRefine => continue,
+                        };
+                        decided += 1;
+                        match rule {
+                            TrustedRule::Low => lows += 1,
+                            TrustedRule::Mid => mids += 1,
+                            TrustedRule::High => highs += 1,
+                        }
+                        let mut any_mid = false;
+                        for tri in tris {
+                            let own = own(tri);
+                            // Dunavant is named where some triangles would take Gatermann
+                            let as_own = if rule == TrustedRule::High
+                                && own.rule == Some(TrustedRule::Mid)
+                            {
                                 any_mid = true;
                                 TrustedRule::Mid
                             } else {
                                 rule
                             };
-                        let expected = Plan { must_split: false, rule: Some(as_own), arc: false };
-                        assert_eq!(own, expected, "N = {n}, σ = {sigma}, tol {tol}");
+                            let expected =
+                                Plan { must_split: false, rule: Some(as_own), arc: false };
+                            assert_eq!(own, expected, "N = {n}, σ = {sigma}, tol {tol}");
+                        }
+                        highs_over_mids += usize::from(any_mid);
                     }
-                    highs_over_mids += usize::from(any_mid);
                 }
             }
         }
@@ -1095,6 +1143,7 @@ mod tests {
             "{lows} + {mids} + {highs} of {cells_seen}, {fans} fans"
         );
         assert!(highs_over_mids > 0, "Dunavant is never named over Gatermann");
+        assert!(mixed > 0, "the bounds are never mixed");
         assert!(
             5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
             "arcs decided in {arcs_decided} of {cells_seen}"

@@ -27,7 +27,7 @@ use crate::geometry::Vec3;
 mod model;
 mod rules;
 
-pub(crate) use model::{PLAN_LANES, Plan, TrustedRule, geometry_envelope};
+pub(crate) use model::{CellBounds, PLAN_LANES, Plan, TrustedRule, geometry_envelope};
 pub(crate) use rules::GL5;
 use rules::{GK7, GK15, SHORT_ARC};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};

@@ -75,19 +75,20 @@ impl Plan {
     /// feature where the slope is taken, and shrinks with that distance where the
     /// feature's share is. Its upper bound over the triangles takes the largest extent,
     /// the farthest distance for the slope and the nearest for the share and the
-    /// resolution test; its lower bound the other ends. `Some(Low)`: the upper bound
-    /// trusts Radon, so each triangle's own model does. `Some(Mid)` or `Some(High)`: the
-    /// cheapest rule both bounds trust, when it is the same, and `Some(High)` too when
+    /// resolution test; its lower bound the other ends. `Every(Low)`: the upper bound
+    /// trusts Radon, so each triangle's own model does. `Every(Mid)` or `Every(High)`: the
+    /// cheapest rule both bounds trust, when it is the same, and `Every(High)` too when
     /// the lower bound trusts Gatermann: every triangle trusts Dunavant then, though some
-    /// would Gatermann. `None` (a feature may be unresolved, or the bounds do not
-    /// decide): plan each triangle.
+    /// would Gatermann. `Mixed`: the upper bound trusts a rule, so every triangle trusts
+    /// it or a cheaper one, but the bounds do not say which. `MayRefine`: a feature may
+    /// be unresolved, or the upper bound trusts no rule.
     pub(crate) fn a_priori_cell(
         features: &[DensityFeature],
         site: &Vec3,
         reach: f64,
         (least, largest): (f64, f64),
         tol: f64,
-    ) -> Option<TrustedRule> {
+    ) -> CellBounds {
         let mut upper = Smoothness::of_extent(largest);
         let mut lower = Smoothness::of_extent(least);
         for f in features {
@@ -97,18 +98,20 @@ impl Plan {
             lower.add_at(f, (nearest, farthest), least);
         }
         if upper.unresolved {
-            return None;
+            return CellBounds::MayRefine;
         }
         // each triangle's model lies between the bounds', rule by rule: where both name
         // the same cheapest rule, so does every triangle
-        let rule = TrustedRule::for_region(&upper, tol)?;
+        let Some(rule) = TrustedRule::for_region(&upper, tol) else {
+            return CellBounds::MayRefine;
+        };
         match TrustedRule::for_region(&lower, tol) {
-            Some(lower) if lower == rule => Some(rule),
+            Some(lower) if lower == rule => CellBounds::Every(rule),
             // every triangle trusts Dunavant, some Gatermann: planning each to find which
             // would cost more than the few nodes it could save (12 against 16, and only
             // where two neighbouring triangles pair up)
-            Some(TrustedRule::Mid) if rule == TrustedRule::High => Some(rule),
-            _ => None,
+            Some(TrustedRule::Mid) if rule == TrustedRule::High => CellBounds::Every(rule),
+            _ => CellBounds::Mixed,
         }
     }
 }
@@ -134,6 +137,18 @@ impl Plan {
         }
         !upper.unresolved && trusted_arc(&upper, tol)
     }
+}
+
+/// What bounds over a cell's triangles say of their plans ([`Plan::a_priori_cell`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum CellBounds {
+    /// Every triangle's plan trusts this rule.
+    Every(TrustedRule),
+    /// Every triangle's plan trusts a rule (the upper bound's, or a cheaper one), not
+    /// all the same: planning each finds which.
+    Mixed,
+    /// Some triangle may have to be refined (or split first near a hot spot).
+    MayRefine,
 }
 
 /// Most triangles planned together ([`Plan::a_priori_triangles`]).
