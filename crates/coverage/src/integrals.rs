@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    CellBounds, Chord, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
-    Rules, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
+    CellBounds, Chord, GL4, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
+    Rules, TrustedArc, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
     integrate_regions, kronrod_gauss_separately,
 };
 
@@ -360,8 +360,8 @@ struct ArcIntegrand<'a, F> {
     features: &'a [DensityFeature],
     /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
     trust_tol: Option<f64>,
-    /// Every arc of the cell trusts Gauss–Legendre 5 by [`Plan::a_priori_arcs`]: each
-    /// arc's own plan is known without computing it.
+    /// Every arc of the cell trusts Gauss–Legendre 5 (or 4) by [`Plan::a_priori_arcs`]:
+    /// each arc's own plan is known without computing it.
     all_trusted: bool,
     series_terms: usize,
     /// As [`nodes::AreaParts::exact`].
@@ -491,22 +491,42 @@ fn place_arc_node(
     weights[i] = w * (half * c.rate / n2);
 }
 
-/// Gauss–Legendre 5 on whole arcs (`chords`), their nodes packed a chunk at a time
+/// Gauss–Legendre 4 or 5 on whole arcs (`chords`), their nodes packed a chunk at a time
 /// across arcs (the arc integrand does not depend on the neighbour, see
 /// [`nodes::ARC_K`]), each arc's sum added to `sums` (one per arc), for
 /// [`crate::simd::vectorized`]. Each node as [`ArcRule`] places it.
-struct PackedArcs<'a, 'b, F> {
+struct PackedArcs<'a, 'b, F, const N: usize> {
     integrand: &'a ArcIntegrand<'b, F>,
+    /// Gauss–Legendre's (node, weight) on [−1, 1]; N a constant, so that a node's arc
+    /// and place in it take no division.
+    rule: &'static [(f64, f64); N],
     chords: &'a [Chord],
     sums: &'a mut [[f64; ARC_K]],
 }
 
-impl<F: FrozenDensity> crate::simd::NodeWork for PackedArcs<'_, '_, F> {
+/// [`PackedArcs`] under `rule`.
+fn packed_arcs<F: FrozenDensity>(
+    integrand: &ArcIntegrand<'_, F>,
+    rule: TrustedArc,
+    chords: &[Chord],
+    sums: &mut [[f64; ARC_K]],
+) {
+    match rule {
+        TrustedArc::Four => {
+            crate::simd::vectorized(PackedArcs { integrand, rule: &GL4, chords, sums });
+        }
+        TrustedArc::Five => {
+            crate::simd::vectorized(PackedArcs { integrand, rule: &GL5, chords, sums });
+        }
+    }
+}
+
+impl<F: FrozenDensity, const N: usize> crate::simd::NodeWork for PackedArcs<'_, '_, F, N> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        let f = self.integrand;
-        let total = self.chords.len() * GL5.len();
+        let (f, rule) = (self.integrand, self.rule);
+        let total = self.chords.len() * rule.len();
         for from in (0..total).step_by(nodes::CHUNK) {
             let len = (total - from).min(nodes::CHUNK);
             let mut lanes = Lanes {
@@ -518,15 +538,15 @@ impl<F: FrozenDensity> crate::simd::NodeWork for PackedArcs<'_, '_, F> {
             let mut weights = [0.0; nodes::CHUNK];
             for i in 0..nodes::CHUNK {
                 let node = (from + i).min(total - 1);
-                let c = &self.chords[node / GL5.len()];
-                let x_w = GL5[node % GL5.len()];
+                let c = &self.chords[node / rule.len()];
+                let x_w = rule[node % rule.len()];
                 place_arc_node(c, (0.5, 0.5), x_w, (&mut lanes, &mut weights), i);
             }
             let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
             let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
             let columns = nodes::arc_lanes(&chunk, &f.site, f.series_terms, f.exact);
             for i in 0..len {
-                let sum = &mut self.sums[(from + i) / GL5.len()];
+                let sum = &mut self.sums[(from + i) / rule.len()];
                 for (a, column) in sum.iter_mut().zip(&columns) {
                     *a += column[i];
                 }
@@ -870,8 +890,9 @@ fn integrate_with<F: FrozenDensity>(
             / m_hat;
         let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / cell.arcs().len().max(1) as f64;
         let longest = cell.longest_arc();
-        let all_trusted =
-            f.trust_tol.is_some_and(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
+        let arc_rule =
+            f.trust_tol.and_then(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
+        let all_trusted = arc_rule.is_some();
         let g = ArcIntegrand {
             site,
             density,
@@ -882,8 +903,8 @@ fn integrate_with<F: FrozenDensity>(
             series_terms: f.series_terms,
             exact: f.parts.exact,
         };
-        if all_trusted {
-            // every arc whole under Gauss–Legendre 5: their nodes packed densely
+        if let Some(rule) = arc_rule {
+            // every arc whole under one Gauss–Legendre rule: their nodes packed densely
             arcs.clear();
             arc_owners.clear();
             for (k, nb) in cell.neighbours().iter().enumerate() {
@@ -894,7 +915,7 @@ fn integrate_with<F: FrozenDensity>(
             }
             arc_sums.clear();
             arc_sums.resize(arcs.len(), [0.0; ARC_K]);
-            crate::simd::vectorized(PackedArcs { integrand: &g, chords: arcs, sums: arc_sums });
+            packed_arcs(&g, rule, arcs, arc_sums);
         }
         // the packed arcs are grouped by neighbour, in the neighbours' order
         let mut packed = arc_owners.iter().zip(arc_sums.iter()).peekable();
@@ -1022,7 +1043,7 @@ mod tests {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut fans) = (0, 0, 0, 0, 0);
-        let (mut mids, mut highs_over_mids, mut mixed) = (0, 0, 0);
+        let (mut mids, mut highs_over_mids, mut mixed, mut fours) = (0, 0, 0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
@@ -1063,8 +1084,11 @@ mod tests {
                 let longest = cell.longest_arc();
                 for tol in [5e-9, 5e-7] {
                     cells_seen += 1;
-                    if Plan::a_priori_arcs(&features, cell.site(), size, longest, tol) {
+                    if let Some(rule) =
+                        Plan::a_priori_arcs(&features, cell.site(), size, longest, tol)
+                    {
                         arcs_decided += 1;
+                        fours += usize::from(rule == TrustedArc::Four);
                         for arc in cell.arcs() {
                             let angle = crate::geometry::angle_between(&arc.start, &arc.end);
                             let own = Plan::a_priori(
@@ -1148,6 +1172,9 @@ mod tests {
             5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
             "arcs decided in {arcs_decided} of {cells_seen}"
         );
+        // the bound that trusts Gauss–Legendre 5 on every arc is the one Gauss–Legendre 4's
+        // model is checked against (its envelope: `quadrature::model`'s tests)
+        assert!(fours > 0 && fours < arcs_decided, "Gauss–Legendre 4 in {fours} of {arcs_decided}");
     }
 
     /// The pass over trusted triangles (sums kept per lane pair across them) gives each
@@ -1287,15 +1314,35 @@ mod tests {
                 })
                 .collect();
             let chords: Vec<Chord> = ends.iter().map(|(a, b)| Chord::between(a, b)).collect();
-            let mut sums = vec![[0.0; ARC_K]; count];
-            crate::simd::vectorized(PackedArcs { integrand: &g, chords: &chords, sums: &mut sums });
-            for ((a, b), packed) in ends.iter().zip(&sums) {
-                let alone = integrate_arc(a, b, &g, 1e-9, 10);
-                let scale = alone.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                for (p, q) in packed.iter().zip(&alone) {
-                    assert!((p - q).abs() <= 1e-14 * scale, "{count} arcs: {p:e} against {q:e}");
+            for rule in [TrustedArc::Five, TrustedArc::Four] {
+                let mut sums = vec![[0.0; ARC_K]; count];
+                let nodes = rule.nodes();
+                packed_arcs(&g, rule, &chords, &mut sums);
+                for ((a, b), packed) in ends.iter().zip(&sums) {
+                    let alone = if rule == TrustedArc::Five {
+                        integrate_arc(a, b, &g, 1e-9, 10) // trusts Gauss–Legendre 5 whole
+                    } else {
+                        let chord = Chord::between(a, b);
+                        let (us, weights): (Vec<Vec3>, Vec<f64>) = nodes
+                            .iter()
+                            .map(|&(x, w)| {
+                                let (u, jac) = chord.node(0.5, 0.5, x);
+                                (u, w * jac)
+                            })
+                            .unzip();
+                        let mut sum = [0.0; ARC_K];
+                        g.accumulate_nodes(&us, &weights, &mut sum);
+                        sum
+                    };
+                    let scale = alone.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                    for (p, q) in packed.iter().zip(&alone) {
+                        assert!(
+                            (p - q).abs() <= 1e-14 * scale,
+                            "{count} arcs, {rule:?}: {p:e} against {q:e}"
+                        );
+                    }
+                    assert!(packed[0] != 0.0);
                 }
-                assert!(packed[0] != 0.0);
             }
         }
     }

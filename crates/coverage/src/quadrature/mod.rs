@@ -27,9 +27,9 @@ use crate::geometry::Vec3;
 mod model;
 mod rules;
 
-pub(crate) use model::{CellBounds, PLAN_LANES, Plan, TrustedRule, geometry_envelope};
-pub(crate) use rules::GL5;
+pub(crate) use model::{CellBounds, PLAN_LANES, Plan, TrustedArc, TrustedRule, geometry_envelope};
 use rules::{GK7, GK15, SHORT_ARC};
+pub(crate) use rules::{GL4, GL5};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};
 
 /// Accuracy of the cell integrals.

@@ -117,25 +117,49 @@ impl Plan {
 }
 
 impl Plan {
-    /// Whether [`Plan::a_priori`] would trust Gauss–Legendre 5 on every one of a cell's
-    /// arcs (and split none), when a bound of their models decides it without planning
-    /// each one: every arc's midpoint lies within `reach` of `site` (the security angle:
-    /// the arcs bound the cell) and no arc is longer than `longest`. The bound takes the
-    /// longest arc, the farthest distance for the slope and the nearest for the share and
-    /// the resolution test, as [`Plan::a_priori_cell`]'s upper bound does.
+    /// The Gauss–Legendre rule to trust on every one of a cell's arcs whole (none split),
+    /// when a bound of their models decides it without planning each one: every arc's
+    /// midpoint lies within `reach` of `site` (the security angle: the arcs bound the
+    /// cell) and no arc is longer than `longest`. The bound takes the longest arc, the
+    /// farthest distance for the slope and the nearest for the share and the resolution
+    /// test, as [`Plan::a_priori_cell`]'s upper bound does. Gauss–Legendre 5 is the rule
+    /// [`Plan::a_priori`] trusts on each arc; 4 where its own model allows too.
     pub(crate) fn a_priori_arcs(
         features: &[DensityFeature],
         site: &Vec3,
         reach: f64,
         longest: f64,
         tol: f64,
-    ) -> bool {
+    ) -> Option<TrustedArc> {
         let mut upper = Smoothness::of_extent(longest);
         for f in features {
             let d = crate::geometry::angle_between(site, &f.center);
             upper.add_at(f, (d + reach, (d - reach).max(0.0)), longest);
         }
-        !upper.unresolved && trusted_arc(&upper, tol)
+        if upper.unresolved || !trusted_arc(&upper, tol) {
+            return None;
+        }
+        Some(if TRUST_C_ARC4 * upper.power(1) <= tol { TrustedArc::Four } else { TrustedArc::Five })
+    }
+}
+
+/// A Gauss–Legendre rule trusted on a cell's arcs ([`Plan::a_priori_arcs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum TrustedArc {
+    /// 4 points, degree 7.
+    Four,
+    /// 5 points, degree 9.
+    Five,
+}
+
+#[cfg(test)]
+impl TrustedArc {
+    /// The rule's (node, weight) on [−1, 1].
+    pub(crate) fn nodes(self) -> &'static [(f64, f64)] {
+        match self {
+            TrustedArc::Four => &super::GL4,
+            TrustedArc::Five => &super::GL5,
+        }
     }
 }
 
@@ -212,6 +236,11 @@ impl TrustedRule {
 /// Error model of Gauss–Legendre 5 (degree 9) on an arc: C ρ¹⁰ (the 1D remainder
 /// constant of an exponential is 3.9e-13; measured envelope with the geometry ~4e-13).
 const TRUST_C_ARC: f64 = 1.6e-12;
+
+/// Error model of Gauss–Legendre 4 (degree 7) on an arc: C ρ⁸, 4× the envelope the same
+/// test measures (2.2e-9). [`Plan::a_priori_arcs`] takes it only where Gauss–Legendre 5's
+/// holds too (which it implies for ρ < 75 anyway).
+const TRUST_C_ARC4: f64 = 9e-9;
 
 /// Whether Gauss–Legendre 5 meets `tol` (relative) on an arc.
 pub(crate) fn trusted_arc(smoothness: &Smoothness, tol: f64) -> bool {
@@ -343,7 +372,7 @@ impl Smoothness {
 #[cfg(test)]
 mod tests {
     use super::super::{
-        Chord, GL5, Integrand, Rules, apply_rule, arc_segment, axpy, extent, half_det,
+        Chord, GL4, GL5, Integrand, Rules, apply_rule, arc_segment, axpy, extent, half_det,
     };
     use super::*;
     use std::f64::consts::TAU;
@@ -536,12 +565,14 @@ mod tests {
         assert!(shared_count.iter().all(|c| *c > 1000), "share-weighted form: {shared_count:?}");
         assert!(shared_worst.iter().all(|w| *w > 0.1), "shares far too loose: {shared_worst:?}");
     }
-    /// The arc model of [`trusted_arc`] is an upper envelope of Gauss–Legendre 5's
-    /// errors on Gaussian hot spots, as the triangle model is for its rules.
+    /// The arc models of Gauss–Legendre 5 ([`trusted_arc`]) and 4 (`TRUST_C_ARC4`) are
+    /// upper envelopes of their errors on Gaussian hot spots, as the triangle model is
+    /// for its rules.
     #[test]
     fn trusted_arc_rule_stays_within_its_error_model() {
         let mut rnd = crate::testing::uniform(0x51_7cc1_b727_220a);
         let mut worst = 0.0f64;
+        let mut worst4 = 0.0f64;
         for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
@@ -578,6 +609,13 @@ mod tests {
                             let (u, jac) = chord.node(0.5, 0.5, x);
                             axpy(&mut gl, w * jac, &f.eval(&u));
                         }
+                        let mut gl4 = [0.0; 4];
+                        for &(x, w) in &GL4 {
+                            let (u, jac) = chord.node(0.5, 0.5, x);
+                            axpy(&mut gl4, w * jac, &f.eval(&u));
+                        }
+                        let err4 = (0..4).map(|c| (gl4[c] - exact[c]).abs()).fold(0.0, f64::max)
+                            / exact[0];
                         let err =
                             (0..4).map(|c| (gl[c] - exact[c]).abs()).fold(0.0, f64::max) / exact[0];
                         let feature =
@@ -585,6 +623,12 @@ mod tests {
                         let smoothness = Smoothness::of(&[feature], &[a, b], h);
                         let rho = smoothness.ratio;
                         let allowed = TRUST_C_ARC * smoothness.power(3) + 1e-11;
+                        let allowed4 = TRUST_C_ARC4 * smoothness.power(1) + 1e-11;
+                        worst4 = worst4.max(err4 / allowed4);
+                        assert!(
+                            err4 <= allowed4,
+                            "GL4: f={floor} w={width} D={d} h={h:.2e} ρ={rho:.3}: error {err4:.2e} > {allowed4:.2e}"
+                        );
                         worst = worst.max(err / allowed);
                         assert!(
                             err <= allowed,
@@ -594,6 +638,6 @@ mod tests {
                 }
             }
         }
-        assert!(worst > 0.1, "model far too loose: {worst}");
+        assert!(worst > 0.1 && worst4 > 0.1, "model far too loose: {worst}, {worst4}");
     }
 }
