@@ -96,6 +96,26 @@ pub struct CellIntegrals {
 }
 
 impl CellIntegrals {
+    /// Zeros, for [`integrate_with`] to write over.
+    fn unset(agent: u32) -> Self {
+        CellIntegrals {
+            agent,
+            site: Vec3::zeros(),
+            normal: Vec3::zeros(),
+            plain_mass: 0.0,
+            mass: 0.0,
+            sigma: Vec3::zeros(),
+            centroid: Vec3::zeros(),
+            cost: 0.0,
+            dc_dt: Vec3::zeros(),
+            dc_dp_self: Mat3::zeros(),
+            dc_dp_neighbours: Vec::new(),
+            degenerate: false,
+            cost_gradient: Vec3::zeros(),
+            triangles: 0,
+        }
+    }
+
     /// The steering offset c_i − p_i (tangent at p_i, finite even when degenerate).
     pub fn centroid_offset(&self) -> Vec3 {
         self.centroid - self.site
@@ -617,8 +637,8 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
     }
 }
 
-/// A cell's triangles into `out`, for the quadrature: a cell within
-/// ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its n vertices
+/// A cell's triangles into `out`, for the quadrature (`reach`: its security angle): a
+/// cell within ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its n vertices
 /// ([`polygon_triangles`]); a wider one (small swarms) into the fan (site, v_k, v_k+1),
 /// split until every edge is at most `MAX_TRIANGLE_EDGE`. Every triangle lies in the
 /// cell, so its midpoint is within the security angle of the site.
@@ -630,11 +650,11 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 /// rel-tol 1e-8 the worst centroid error against a refined run grew from 1.8e-10 to
 /// 8.3e-10 of the cell's size on scale-10000's density, and from 2.9e-10 to 9.6e-10 on
 /// the paper's; the mean fell, from 1.0e-11 to 7.5e-12 and from 2.0e-11 to 8.0e-12.
-fn cell_triangles(cell: &GeodesicCell, ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
+fn cell_triangles(cell: &GeodesicCell, reach: f64, ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
     let site = *cell.site();
     let verts = cell.vertices();
     out.clear();
-    if cell.security_angle() <= 0.5 * MAX_TRIANGLE_EDGE && verts.len() >= 3 {
+    if reach <= 0.5 * MAX_TRIANGLE_EDGE && verts.len() >= 3 {
         polygon_triangles(verts, ring, out); // every edge is at most 2R: nothing to split
         return;
     }
@@ -655,12 +675,13 @@ fn cell_triangles(cell: &GeodesicCell, ring: &mut Vec<u32>, out: &mut Vec<[Vec3;
     }
 }
 
-/// The fan (site, v_k, v_k+1) of a cell that [`cell_triangles`] cut into the n − 2
-/// triangles of its vertices, into `out`; false (and `out` unchanged) for a wider cell,
+/// The fan (site, v_k, v_k+1) of a cell (security angle `reach`) that [`cell_triangles`]
+/// cut into the n − 2 triangles of its vertices, into `out`; false (and `out` unchanged)
+/// for a wider cell,
 /// whose triangles are a fan already.
-fn site_fan(cell: &GeodesicCell, out: &mut Vec<[Vec3; 3]>) -> bool {
+fn site_fan(cell: &GeodesicCell, reach: f64, out: &mut Vec<[Vec3; 3]>) -> bool {
     let verts = cell.vertices();
-    if cell.security_angle() > 0.5 * MAX_TRIANGLE_EDGE || verts.len() < 3 {
+    if reach > 0.5 * MAX_TRIANGLE_EDGE || verts.len() < 3 {
         return false;
     }
     let site = *cell.site();
@@ -747,7 +768,9 @@ pub fn integrate_frozen<F: FrozenDensity>(
     what: Derivatives,
     cfg: &QuadratureConfig,
 ) -> CellIntegrals {
-    with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, Vec::new()))
+    let mut out = CellIntegrals::unset(cell.agent());
+    with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, &mut out));
+    out
 }
 
 /// `work` with this thread's [`CellScratch`], borrowed in place (moving its eight lists
@@ -770,8 +793,7 @@ pub fn integrate_frozen_into<F: FrozenDensity>(
     cfg: &QuadratureConfig,
     out: &mut CellIntegrals,
 ) {
-    let blocks = std::mem::take(&mut out.dc_dp_neighbours);
-    *out = with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, blocks));
+    with_scratch(|scratch| integrate_with(dome, cell, density, what, cfg, scratch, out));
 }
 
 fn integrate_with<F: FrozenDensity>(
@@ -781,8 +803,11 @@ fn integrate_with<F: FrozenDensity>(
     what: Derivatives,
     cfg: &QuadratureConfig,
     scratch: &mut CellScratch,
-    mut dc_dp_neighbours: Vec<(u32, Mat3)>,
-) -> CellIntegrals {
+    out: &mut CellIntegrals,
+) {
+    // written in place: returned by value, the ~300 bytes were moved once more per cell
+    // (memmove was ~1.6 % of a scale-10000 step)
+    let mut dc_dp_neighbours = std::mem::take(&mut out.dc_dp_neighbours);
     let r = dome.radius;
     let site = *cell.site();
     let CellScratch {
@@ -819,7 +844,7 @@ fn integrate_with<F: FrozenDensity>(
         floor: crate::fastmath::exp(density.ln_floor() - ln_scale),
     };
 
-    cell_triangles(cell, ring, triangles);
+    cell_triangles(cell, size, ring, triangles);
     let rules = Rules::get();
     // every triangle is in the cell: its midpoint is within `size` of the site
     let bound = |tris: &[[Vec3; 3]]| match f.trust_tol {
@@ -827,7 +852,7 @@ fn integrate_with<F: FrozenDensity>(
         None => CellBounds::MayRefine,
     };
     let mut bounds = bound(triangles);
-    if bounds == CellBounds::MayRefine && site_fan(cell, triangles) {
+    if bounds == CellBounds::MayRefine && site_fan(cell, size, triangles) {
         // some of the n − 2 triangles may have to be refined: the site's fan, of narrower
         // triangles, may trust a rule on each, and otherwise refines from narrower ones
         // (a cell wide against the density's scale: the bench's agent, at rel-tol 1e-8,
@@ -953,7 +978,7 @@ fn integrate_with<F: FrozenDensity>(
 
     let mass = m_hat * r2 * scale;
     let t_phys = t_hat * (r2 * scale);
-    CellIntegrals {
+    *out = CellIntegrals {
         agent: cell.agent(),
         site: p,
         normal: site,
@@ -968,7 +993,7 @@ fn integrate_with<F: FrozenDensity>(
         degenerate,
         cost_gradient: -2.0 * r * t_phys,
         triangles: u32::try_from(triangles).unwrap_or(u32::MAX),
-    }
+    };
 }
 
 #[cfg(test)]
@@ -1015,7 +1040,7 @@ mod tests {
         for cell in &cells {
             let n = cell.vertices().len();
             sides.insert(n);
-            cell_triangles(cell, &mut ring, &mut tris);
+            cell_triangles(cell, cell.security_angle(), &mut ring, &mut tris);
             assert_eq!(tris.len(), n - 2, "{n} vertices");
             let mut total = 0.0;
             for tri in &tris {
@@ -1072,7 +1097,7 @@ mod tests {
             let (mut features, mut tris, mut ring) = (Vec::new(), Vec::new(), Vec::new());
             for cell in cells.iter().step_by((n / 300).max(1)) {
                 density.scale_and_features(cell, &mut features);
-                cell_triangles(cell, &mut ring, &mut tris);
+                cell_triangles(cell, cell.security_angle(), &mut ring, &mut tris);
                 let size = cell.security_angle().max(1e-12);
                 fans += usize::from(size > 0.5 * MAX_TRIANGLE_EDGE);
                 let reach = size;
@@ -1104,7 +1129,7 @@ mod tests {
                     }
                     // the n − 2 triangles, then the site's fan (their fallback)
                     let mut fan = Vec::new();
-                    let both = if site_fan(cell, &mut fan) { 2 } else { 1 };
+                    let both = if site_fan(cell, size, &mut fan) { 2 } else { 1 };
                     for tris in [&tris, &fan].into_iter().take(both) {
                         let bounds = (reach, extent_range(tris));
                         let own = |tri: &[Vec3; 3]| {
@@ -1202,7 +1227,7 @@ mod tests {
         let (mut features, mut tris, mut ring) = (Vec::new(), Vec::new(), Vec::new());
         for (cell, jacobian) in cells.iter().zip([true, false].into_iter().cycle()) {
             let ln_scale = density.scale_and_features(cell, &mut features);
-            cell_triangles(cell, &mut ring, &mut tris);
+            cell_triangles(cell, cell.security_angle(), &mut ring, &mut tris);
             let f = AreaIntegrand {
                 site: *cell.site(),
                 density: &density,
