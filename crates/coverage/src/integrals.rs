@@ -638,10 +638,10 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 }
 
 /// A cell's triangles into `out`, for the quadrature (`reach`: its security angle): a
-/// cell within ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its n vertices
-/// ([`polygon_triangles`]); a wider one (small swarms) into the fan (site, v_k, v_k+1),
-/// split until every edge is at most `MAX_TRIANGLE_EDGE`. Every triangle lies in the
-/// cell, so its midpoint is within the security angle of the site.
+/// cell within ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its
+/// n vertices ([`polygon_triangles`]); a wider one (small swarms) into the fan
+/// (site, v_k, v_k+1), split until every edge is at most `MAX_TRIANGLE_EDGE`. Every
+/// triangle lies in the cell, so its midpoint is within the security angle of the site.
 ///
 /// The n − 2 triangles hold 2/3 of a hexagon's fan's nodes where they take the same
 /// rule. They are wider (√3 R for a regular hexagon of circumradius R, against R), which
@@ -649,7 +649,7 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 /// (its envelope test covers triangles that do not hold the site). At N = 10,000 and
 /// rel-tol 1e-8 the worst centroid error against a refined run grew from 1.8e-10 to
 /// 8.3e-10 of the cell's size on scale-10000's density, and from 2.9e-10 to 9.6e-10 on
-/// the paper's; the mean fell, from 1.0e-11 to 7.5e-12 and from 2.0e-11 to 8.0e-12.
+/// the paper's; the mean fell, from 1.0e-11 to 7.5e-12 and from 2.0e-11 to 7.7e-12.
 fn cell_triangles(cell: &GeodesicCell, reach: f64, ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
     let site = *cell.site();
     let verts = cell.vertices();
@@ -677,8 +677,7 @@ fn cell_triangles(cell: &GeodesicCell, reach: f64, ring: &mut Vec<u32>, out: &mu
 
 /// The fan (site, v_k, v_k+1) of a cell (security angle `reach`) that [`cell_triangles`]
 /// cut into the n − 2 triangles of its vertices, into `out`; false (and `out` unchanged)
-/// for a wider cell,
-/// whose triangles are a fan already.
+/// for a wider cell, whose triangles are a fan already.
 fn site_fan(cell: &GeodesicCell, reach: f64, out: &mut Vec<[Vec3; 3]>) -> bool {
     let verts = cell.vertices();
     if reach > 0.5 * MAX_TRIANGLE_EDGE || verts.len() < 3 {
@@ -1020,6 +1019,47 @@ mod tests {
         fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
             self.0.plan(ends, size)
         }
+    }
+
+    /// A density whose sampling integrates another cell (so the thread's scratch is in
+    /// use) gets fresh buffers for that inner cell, and the outer cell's integrals are
+    /// the same bits as without the re-entry.
+    #[test]
+    fn a_cell_integrated_from_inside_a_density_gets_its_own_scratch() {
+        struct Reentrant<'a> {
+            inner: &'a crate::density::FrozenField,
+            dome: &'a Hemisphere,
+            other: Option<&'a GeodesicCell>,
+        }
+        impl FrozenDensity for Reentrant<'_> {
+            fn sample(&self, u: &Vec3, ln_scale: f64) -> crate::density::DensitySample {
+                if let Some(cell) = self.other {
+                    let plain = Reentrant { other: None, ..*self };
+                    let cfg = QuadratureConfig::default();
+                    let c = integrate_frozen(self.dome, cell, &plain, Derivatives::Time, &cfg);
+                    assert!(c.mass > 0.0 && c.centroid.iter().all(|x| x.is_finite()));
+                }
+                self.inner.sample(u, ln_scale)
+            }
+        }
+        let field = DensityField {
+            floor: 0.1,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.5, azimuth: 0.3 }, 2.0, 5.0)],
+        };
+        let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap();
+        let inner = field.freeze(dome.radius, 0.0);
+        let positions: Vec<Vec3> = (0..12)
+            .map(|k| dome.point_at(Spherical { polar: 0.1 * k as f64, azimuth: 2.4 * k as f64 }))
+            .collect();
+        let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
+            .cells(&dome, &positions)
+            .unwrap();
+        let cfg = QuadratureConfig::default();
+        let plain = Reentrant { inner: &inner, dome: &dome, other: None };
+        let reentrant = Reentrant { other: Some(&cells[3]), ..plain };
+        let want = integrate_frozen(&dome, &cells[0], &plain, Derivatives::Full, &cfg);
+        let got = integrate_frozen(&dome, &cells[0], &reentrant, Derivatives::Full, &cfg);
+        assert_eq!(got, want);
     }
 
     /// A cell's n − 2 triangles cover it: counter-clockwise, made of its vertices, their

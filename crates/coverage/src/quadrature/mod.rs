@@ -9,7 +9,8 @@
 //!   see `Smoothness`), a single rule is used when its measured error model is
 //!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 12-point
 //!   degree-7 rule of Gatermann (1988), else the 16-point degree-8 rule of Dunavant (1985)
-//!   (`TrustedRule`); Gauss–Legendre 5 on arcs. A cell's triangles are planned at once
+//!   (`TrustedRule`); Gauss–Legendre 5, or 4 where its own model allows, on arcs
+//!   (`TrustedArc`). A cell's triangles are planned at once
 //!   where bounds of their models over the cell name every triangle's rule
 //!   (`Plan::a_priori_cell`). Two neighbouring triangles under Gatermann's rule share the
 //!   last, half-full chunk of their nodes.
