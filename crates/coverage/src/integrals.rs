@@ -1021,6 +1021,18 @@ mod tests {
         }
     }
 
+    /// The cells of `n` agents on a spiral, `polar_step` apart in polar angle.
+    fn spiral_cells(dome: &Hemisphere, n: usize, polar_step: f64) -> Vec<GeodesicCell> {
+        let positions: Vec<Vec3> = (0..n)
+            .map(|k| {
+                dome.point_at(Spherical { polar: polar_step * k as f64, azimuth: 2.4 * k as f64 })
+            })
+            .collect();
+        crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
+            .cells(dome, &positions)
+            .unwrap()
+    }
+
     /// A density whose sampling integrates another cell (so the thread's scratch is in
     /// use) gets fresh buffers for that inner cell, and the outer cell's integrals are
     /// the same bits as without the re-entry.
@@ -1048,12 +1060,7 @@ mod tests {
         };
         let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap();
         let inner = field.freeze(dome.radius, 0.0);
-        let positions: Vec<Vec3> = (0..12)
-            .map(|k| dome.point_at(Spherical { polar: 0.1 * k as f64, azimuth: 2.4 * k as f64 }))
-            .collect();
-        let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
-            .cells(&dome, &positions)
-            .unwrap();
+        let cells = spiral_cells(&dome, 12, 0.1);
         let cfg = QuadratureConfig::default();
         let plain = Reentrant { inner: &inner, dome: &dome, other: None };
         let reentrant = Reentrant { other: Some(&cells[3]), ..plain };
@@ -1257,12 +1264,7 @@ mod tests {
         };
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let density = field.freeze(dome.radius, 0.0);
-        let positions: Vec<Vec3> = (0..40)
-            .map(|k| dome.point_at(Spherical { polar: 0.02 * k as f64, azimuth: 2.4 * k as f64 }))
-            .collect();
-        let cells = crate::swarm::SwarmEvaluator::new(QuadratureConfig::default())
-            .cells(&dome, &positions)
-            .unwrap();
+        let cells = spiral_cells(&dome, 40, 0.02);
         let rules = Rules::get();
         let (mut features, mut tris, mut ring) = (Vec::new(), Vec::new(), Vec::new());
         for (cell, jacobian) in cells.iter().zip([true, false].into_iter().cycle()) {
