@@ -651,15 +651,12 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 /// 8.3e-10 of the cell's size on scale-10000's density, and from 2.9e-10 to 9.6e-10 on
 /// the paper's; the mean fell, from 1.0e-11 to 7.5e-12 and from 2.0e-11 to 7.7e-12.
 fn cell_triangles(cell: &GeodesicCell, reach: f64, ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
-    let site = *cell.site();
-    let verts = cell.vertices();
     out.clear();
-    if reach <= 0.5 * MAX_TRIANGLE_EDGE && verts.len() >= 3 {
-        polygon_triangles(verts, ring, out); // every edge is at most 2R: nothing to split
+    if cut_by_vertices(cell, reach) {
+        polygon_triangles(cell.vertices(), ring, out); // every edge is at most 2R: no split
         return;
     }
-    let fan = (0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]);
-    let mut todo: Vec<[Vec3; 3]> = fan.collect();
+    let mut todo: Vec<[Vec3; 3]> = fan(cell).collect();
     while let Some(t) = todo.pop() {
         let longest = [(0, 1), (1, 2), (2, 0)]
             .iter()
@@ -679,14 +676,24 @@ fn cell_triangles(cell: &GeodesicCell, reach: f64, ring: &mut Vec<u32>, out: &mu
 /// cut into the n − 2 triangles of its vertices, into `out`; false (and `out` unchanged)
 /// for a wider cell, whose triangles are a fan already.
 fn site_fan(cell: &GeodesicCell, reach: f64, out: &mut Vec<[Vec3; 3]>) -> bool {
-    let verts = cell.vertices();
-    if reach > 0.5 * MAX_TRIANGLE_EDGE || verts.len() < 3 {
+    if !cut_by_vertices(cell, reach) {
         return false;
     }
-    let site = *cell.site();
     out.clear();
-    out.extend((0..verts.len()).map(|k| [site, verts[k], verts[(k + 1) % verts.len()]]));
+    out.extend(fan(cell));
     true
+}
+
+/// Whether [`cell_triangles`] cuts a cell of security angle `reach` into the n − 2
+/// triangles of its vertices (else into its split fan).
+fn cut_by_vertices(cell: &GeodesicCell, reach: f64) -> bool {
+    reach <= 0.5 * MAX_TRIANGLE_EDGE && cell.vertices().len() >= 3
+}
+
+/// The fan (site, v_k, v_k+1) of a cell.
+fn fan(cell: &GeodesicCell) -> impl Iterator<Item = [Vec3; 3]> + '_ {
+    let (site, verts) = (*cell.site(), cell.vertices());
+    (0..verts.len()).map(move |k| [site, verts[k], verts[(k + 1) % verts.len()]])
 }
 
 /// The n − 2 triangles of a convex polygon (n ≥ 3, counter-clockwise) into `out`, each
