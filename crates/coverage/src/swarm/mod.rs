@@ -4,10 +4,17 @@
 //! Candidates come from a uniform grid over the sites' unit vectors. Each cell starts
 //! from the chord radius that sufficed last step (or ~2.5 mean spacings) and grows it in
 //! shells until no uncovered agent can cut the cell (the security radius of
-//! [`crate::cell`]): the result is exact, whatever the distribution. Cells and
-//! integrals are computed in parallel (rayon) when the `parallel` feature is on.
+//! [`crate::cell`]): the result is exact, whatever the distribution. A cell keeps the
+//! sites its grid query found, and takes its candidates from them while the sites have
+//! moved too little for any other to reach it (see `candidates`): the same cell, without
+//! the query. Cells and integrals are computed in parallel (rayon) when the `parallel`
+//! feature is on.
 
-use crate::cell::{Clip, GeodesicCell, with_chart};
+mod candidates;
+
+use candidates::CellMemory;
+
+use crate::cell::GeodesicCell;
 use crate::density::Density;
 use crate::error::CoverageError;
 use crate::geometry::{Hemisphere, Vec3, tangent_part};
@@ -20,8 +27,13 @@ use crate::quadrature::QuadratureConfig;
 #[derive(Debug, Clone, Default)]
 pub struct SwarmEvaluator {
     cfg: QuadratureConfig,
-    /// Chord radius that covered each agent's cell last time.
-    last_radius: Vec<f64>,
+    /// Each agent's cell's radius and kept sites, from the last evaluation.
+    memory: Vec<CellMemory>,
+    /// The sites' unit vectors at the last evaluation.
+    last_units: Vec<Vec3>,
+    /// The sum over evaluations of the largest displacement of any site's unit vector
+    /// (see `candidates`).
+    drift: f64,
 }
 
 /// Cells and integrals of every agent (agent ids are indices).
@@ -98,99 +110,9 @@ where
     }
 }
 
-/// Rebuild `cell` as the cell of site `i` among `units`, growing the candidate radius
-/// from `start`. Returns the radius that covered it.
-pub(crate) fn cell_from_grid(
-    grid: &UnitGrid,
-    units: &[Vec3],
-    i: usize,
-    start: f64,
-    cell: &mut GeodesicCell,
-) -> Result<f64, CoverageError> {
-    let site = units[i];
-    SHELL.with_borrow_mut(|shell| {
-        let in_chart = with_chart(i as u32, site, |chart| {
-            let radius = grow_cell(grid, units, i, start, chart, shell).ok()?;
-            chart.finish(cell).is_ok().then_some(radius)
-        });
-        if let Some(radius) = in_chart {
-            return Ok(radius);
-        }
-        // a large cell, or an error, which the sphere's clip reports in its own terms
-        cell.reset(i as u32, site);
-        grow_cell(grid, units, i, start, cell, shell)
-    })
-}
-
-thread_local! {
-    /// Candidates of [`cell_from_grid`], kept between cells.
-    static SHELL: std::cell::RefCell<Shell> = std::cell::RefCell::default();
-}
-
-/// The candidates of one shell ([`UnitGrid::shell`]) and their order, nearest first.
-#[derive(Default)]
-struct Shell {
-    found: Vec<(u32, f64)>,
-    /// Keys of [`Shell::sort`]: a candidate's chord² bits above its place in `found`.
-    order: Vec<u128>,
-}
-
-impl Shell {
-    /// Orders the candidates nearest first, stably: chords² are ≥ 0, so their bits order
-    /// as their values do, and the place in `found` below them breaks ties as a stable
-    /// sort would. The library's sort of plain integers runs without a branch per
-    /// comparison (an insertion sort by `total_cmp` mispredicted most of its moves).
-    fn sort(&mut self) {
-        self.order.clear();
-        self.order.extend(
-            self.found
-                .iter()
-                .enumerate()
-                .map(|(k, &(_, chord2))| (u128::from(chord2.to_bits()) << 32) | k as u128),
-        );
-        self.order.sort_unstable();
-    }
-
-    /// The candidates in the order of [`Shell::sort`].
-    fn nearest_first(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
-        self.order.iter().map(|&key| self.found[key as u32 as usize])
-    }
-}
-
-fn grow_cell(
-    grid: &UnitGrid,
-    units: &[Vec3],
-    i: usize,
-    start: f64,
-    cell: &mut impl Clip,
-    shell: &mut Shell,
-) -> Result<f64, CoverageError> {
-    let site = units[i];
-    let (mut inner, mut outer) = (-1.0, start.min(2.0));
-    loop {
-        shell.found.clear();
-        grid.shell(units, &site, inner, outer, &mut shell.found);
-        shell.sort();
-        let mut needed = cell.cutting_chord();
-        for (j, chord2) in shell.nearest_first() {
-            if chord2 > needed * needed {
-                break; // sorted: no farther candidate can cut the cell
-            }
-            if j as usize != i && cell.clip(j, units[j as usize])? {
-                needed = cell.cutting_chord();
-            }
-        }
-        if outer >= needed || outer >= 2.0 {
-            return Ok(needed);
-        }
-        inner = outer;
-        outer = needed.max(outer * 1.5).min(2.0);
-    }
-}
-
 impl SwarmEvaluator {
     pub fn new(cfg: QuadratureConfig) -> Self {
-        SwarmEvaluator { cfg, last_radius: Vec::new() }
+        SwarmEvaluator { cfg, memory: Vec::new(), last_units: Vec::new(), drift: 0.0 }
     }
 
     /// The quadrature settings.
@@ -220,13 +142,22 @@ impl SwarmEvaluator {
         let sites = self.prepare(dome, positions, cells)?;
         let mut none = vec![(); cells.len()]; // no third list (zero-sized: no allocation)
         let ahead = |cell: &GeodesicCell, _: &()| cell.prefetch();
-        par_update(cells, &mut self.last_radius, &mut none, ahead, |i, cell, radius, ()| {
-            sites.rebuild(i, cell, radius)
-        })
+        let built = par_update(cells, &mut self.memory, &mut none, ahead, |i, cell, memory, ()| {
+            sites.rebuild(i, cell, memory)
+        });
+        self.last_units = sites.units;
+        built
     }
 
-    /// The sites' unit vectors and their grid, `last_radius` and `cells` sized to the
-    /// swarm (new cells are placeholders, rebuilt before use).
+    /// How many cells of the last evaluation asked the grid for their candidates (the
+    /// others took them from the sites they kept).
+    pub fn grid_queries(&self) -> usize {
+        self.memory.iter().filter(|m| m.queried()).count()
+    }
+
+    /// The sites' unit vectors, the drift grown by their largest displacement since the
+    /// last evaluation, `memory` and `cells` sized to the swarm (new cells are
+    /// placeholders, rebuilt before use).
     fn prepare(
         &mut self,
         dome: &Hemisphere,
@@ -241,16 +172,20 @@ impl SwarmEvaluator {
             .enumerate()
             .map(|(i, x)| dome.agent_direction(i as u32, x))
             .collect::<Result<Vec<_>, _>>()?;
-        let grid = UnitGrid::new(&units);
         let default_start = 2.5 * (2.0 * std::f64::consts::PI / units.len() as f64).sqrt();
-        if self.last_radius.len() != units.len() {
-            self.last_radius = vec![default_start; units.len()];
+        if self.memory.len() != units.len() || self.last_units.len() != units.len() {
+            self.memory = vec![CellMemory::new(default_start); units.len()];
+        } else {
+            let moved =
+                units.iter().zip(&self.last_units).map(|(u, v)| (u - v).norm()).fold(0.0, f64::max);
+            // NaN cannot reach here (the directions are validated), nor can a decrease
+            self.drift += moved * (1.0 + 1e-12);
         }
         cells.truncate(units.len());
         while cells.len() < units.len() {
             cells.push(GeodesicCell::hemisphere(cells.len() as u32, Vec3::z()));
         }
-        Ok(Sites { units, grid })
+        Ok(Sites { units, grid: std::sync::OnceLock::new(), drift: self.drift })
     }
 
     /// Cells and integrals of every agent at time `t`.
@@ -307,17 +242,19 @@ impl SwarmEvaluator {
                     cell.prefetch();
                     crate::simd::prefetch(slot.dc_dp_neighbours.as_ptr());
                 };
-                par_update(
+                let built = par_update(
                     cells,
-                    &mut self.last_radius,
+                    &mut self.memory,
                     integrals,
                     ahead,
-                    |i, cell, radius, slot| {
-                        sites.rebuild(i, cell, radius)?;
+                    |i, cell, memory, slot| {
+                        sites.rebuild(i, cell, memory)?;
                         integrate_frozen_into(dome, cell, &frozen, what, &cfg, slot);
                         Ok(())
                     },
-                )
+                );
+                self.last_units = sites.units;
+                built
             });
         if fused.is_err() {
             out.integrals.clear();
@@ -329,20 +266,20 @@ impl SwarmEvaluator {
 /// The sites of one evaluation, from [`SwarmEvaluator::prepare`].
 struct Sites {
     units: Vec<Vec3>,
-    grid: UnitGrid,
+    /// Built when a first cell needs it (none do when every cell's kept sites suffice).
+    grid: std::sync::OnceLock<UnitGrid>,
+    drift: f64,
 }
 
 impl Sites {
-    /// Rebuilds the cell of site `i`, growing from 1.1× the chord radius that covered it
-    /// last time, which `radius` is updated to.
+    /// Rebuilds the cell of site `i` (see [`candidates::rebuild`]).
     fn rebuild(
         &self,
         i: usize,
         cell: &mut GeodesicCell,
-        radius: &mut f64,
+        memory: &mut CellMemory,
     ) -> Result<(), CoverageError> {
-        *radius = cell_from_grid(&self.grid, &self.units, i, *radius * 1.1, cell)?;
-        Ok(())
+        candidates::rebuild(&self.grid, &self.units, self.drift, i, cell, memory)
     }
 }
 

@@ -1,0 +1,360 @@
+//! Each cell's candidates, shell by shell: from the grid over every site (exact, whatever
+//! the distribution), or from the sites the cell's last grid query found, while they
+//! provably still hold every site that can cut the cell.
+//!
+//! # Kept candidates
+//! A grid query that builds cell i also keeps every site within chord R of u_i, with R
+//! [`KEPT_REACH`] times the cell's cutting chord. Let D be the sum, over the evaluations
+//! since, of the largest displacement of any site (the evaluator's drift). A site that was
+//! farther than R then is farther than R − 2D now (both ends moved by at most D), so the
+//! kept list holds every site within R − 2D. The cell is clipped by the kept sites within
+//! that radius, nearest first, as the grid's shells would clip it: when its cutting chord
+//! ends within the radius, every site that can cut it was visited in the grid's order,
+//! and the cell is the grid's, bit for bit. Otherwise the grid is asked, and the list
+//! renewed.
+
+use crate::cell::{Clip, GeodesicCell, with_chart};
+use crate::error::CoverageError;
+use crate::geometry::Vec3;
+use crate::grid::UnitGrid;
+
+/// Most sites a cell keeps; a cell that finds more keeps none (it asks the grid).
+const KEPT: usize = 30;
+/// The kept reach R as a multiple of the cell's cutting chord: the slack R − chord lets
+/// the list outlast the sites' motion for a few steps (a regular cell keeps its two
+/// nearest rings of sites, ~12).
+const KEPT_REACH: f64 = 1.3;
+
+/// What one cell remembers from one evaluation to the next.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct CellMemory {
+    /// The chord radius that covered the cell last time.
+    radius: f64,
+    /// R + 2·(the drift when the list was kept): the list holds every site within
+    /// `reach − 2·drift` now.
+    reach: f64,
+    len: u32,
+    /// Whether the last build asked the grid.
+    queried: bool,
+    kept: [u32; KEPT],
+}
+
+impl CellMemory {
+    /// A cell that starts from chord radius `radius` and keeps nothing yet.
+    pub(super) fn new(radius: f64) -> Self {
+        CellMemory { radius, reach: f64::NEG_INFINITY, len: 0, queried: true, kept: [0; KEPT] }
+    }
+
+    /// Whether the last build asked the grid (rather than the kept sites).
+    pub(super) fn queried(&self) -> bool {
+        self.queried
+    }
+}
+
+/// Rebuilds `cell` as the cell of site `i` among `units`, growing the candidate radius
+/// from 1.1× the one that covered it last time, from its kept sites when they hold
+/// every site that can cut it and from `grid` (built on first use) otherwise.
+/// `drift` bounds how far any site has moved in all (see the module docs).
+pub(super) fn rebuild(
+    grid: &std::sync::OnceLock<UnitGrid>,
+    units: &[Vec3],
+    drift: f64,
+    i: usize,
+    cell: &mut GeodesicCell,
+    memory: &mut CellMemory,
+) -> Result<(), CoverageError> {
+    let start = memory.radius * 1.1;
+    // a hair inside, for the rounding of the displacements summed into the drift
+    let certain = (memory.reach - 2.0 * drift) * (1.0 - 1e-12) - 1e-15;
+    if certain > 0.0 {
+        let kept = Kept { sites: &memory.kept[..memory.len as usize], limit: certain };
+        if let Some(radius) =
+            SHELL.with_borrow_mut(|shell| in_chart(&kept, units, i, start, cell, shell))
+        {
+            memory.radius = radius;
+            memory.queried = false;
+            return Ok(());
+        }
+    }
+    let grid = grid.get_or_init(|| UnitGrid::new(units));
+    let radius = SHELL.with_borrow_mut(|shell| {
+        let radius = from_grid(grid, units, i, start, cell, shell)?;
+        // keep the sites within R: those of the shells visited, and the rest up to R
+        let reach = (KEPT_REACH * radius).min(2.0);
+        if reach > shell.outer {
+            shell.found.clear();
+            grid.shell(units, &units[i], shell.outer, reach, &mut shell.found);
+            shell.kept.extend(shell.found.iter().map(|&(j, _)| j));
+        }
+        memory.len = 0;
+        memory.reach = f64::NEG_INFINITY;
+        if shell.kept.len() <= KEPT {
+            memory.kept[..shell.kept.len()].copy_from_slice(&shell.kept);
+            memory.len = shell.kept.len() as u32;
+            memory.reach = reach.max(shell.outer) + 2.0 * drift;
+        }
+        Ok::<_, CoverageError>(radius)
+    })?;
+    memory.radius = radius;
+    memory.queried = true;
+    Ok(())
+}
+
+/// The cell of site `i` from the grid: in its chart, or on the sphere for a large cell
+/// (or an error, which the sphere's clip reports in its own terms). Leaves in `shell` the
+/// sites of every shell visited and the last shell's outer radius.
+fn from_grid(
+    grid: &UnitGrid,
+    units: &[Vec3],
+    i: usize,
+    start: f64,
+    cell: &mut GeodesicCell,
+    shell: &mut Shell,
+) -> Result<f64, CoverageError> {
+    if let Some(radius) = in_chart(grid, units, i, start, cell, shell) {
+        return Ok(radius);
+    }
+    cell.reset(i as u32, units[i]);
+    let radius = grow_cell(grid, units, i, start, cell, shell)?;
+    Ok(radius.unwrap_or(2.0)) // the grid always answers
+}
+
+/// The cell of site `i` clipped in its chart from `source`'s candidates, written into
+/// `cell`; `None` when the chart cannot hold it, on any error, or when `source` cannot
+/// tell (the caller asks the grid, on the sphere if need be).
+fn in_chart(
+    source: &impl Source,
+    units: &[Vec3],
+    i: usize,
+    start: f64,
+    cell: &mut GeodesicCell,
+    shell: &mut Shell,
+) -> Option<f64> {
+    with_chart(i as u32, units[i], |chart| {
+        let radius = grow_cell(source, units, i, start, chart, shell).ok()??;
+        chart.finish(cell).is_ok().then_some(radius)
+    })
+}
+
+thread_local! {
+    /// Candidates of [`rebuild`], kept between cells.
+    static SHELL: std::cell::RefCell<Shell> = std::cell::RefCell::default();
+}
+
+/// The candidates of one shell and their order, nearest first; and, for a grid query,
+/// every site of the shells visited so far.
+#[derive(Default)]
+struct Shell {
+    found: Vec<(u32, f64)>,
+    /// Keys of [`Shell::sort`]: a candidate's chord² bits above its index.
+    order: Vec<u128>,
+    /// The sites of every shell visited (a grid query's, to keep).
+    kept: Vec<u32>,
+    /// The outer chord radius of the last shell visited.
+    outer: f64,
+}
+
+impl Shell {
+    /// Orders the candidates nearest first, ties by index: chords² are ≥ 0, so their bits
+    /// order as their values do. The order does not depend on where the candidates came
+    /// from (the grid's bins or a kept list), so neither do the cell's bits. The
+    /// library's sort of plain integers runs without a branch per comparison (an
+    /// insertion sort by `total_cmp` mispredicted most of its moves).
+    fn sort(&mut self) {
+        self.order.clear();
+        self.order.extend(
+            self.found.iter().map(|&(j, chord2)| (u128::from(chord2.to_bits()) << 32) | j as u128),
+        );
+        self.order.sort_unstable();
+    }
+
+    /// The candidates in the order of [`Shell::sort`], with their chords².
+    fn nearest_first(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
+        self.order.iter().map(|&key| (key as u32, f64::from_bits((key >> 32) as u64)))
+    }
+}
+
+/// Where a cell's candidates come from.
+trait Source {
+    /// Largest outer chord radius [`Source::shell`] answers for.
+    fn limit(&self) -> f64;
+    /// Every site with `inner < ‖u_j − u‖ ≤ outer` (`outer` ≤ the limit) into `out`, as
+    /// (index, chord²).
+    fn shell(&self, units: &[Vec3], u: &Vec3, inner: f64, outer: f64, out: &mut Vec<(u32, f64)>);
+    /// Whether `shell` should note its sites in [`Shell::kept`].
+    const KEEPS: bool;
+}
+
+impl Source for UnitGrid {
+    fn limit(&self) -> f64 {
+        2.0
+    }
+    fn shell(&self, units: &[Vec3], u: &Vec3, inner: f64, outer: f64, out: &mut Vec<(u32, f64)>) {
+        UnitGrid::shell(self, units, u, inner, outer, out);
+    }
+    const KEEPS: bool = true;
+}
+
+/// A cell's kept sites, which hold every site within `limit` of it.
+struct Kept<'a> {
+    sites: &'a [u32],
+    limit: f64,
+}
+
+impl Source for Kept<'_> {
+    fn limit(&self) -> f64 {
+        self.limit
+    }
+    fn shell(&self, units: &[Vec3], u: &Vec3, inner: f64, outer: f64, out: &mut Vec<(u32, f64)>) {
+        // the grid's test, on the same chords², without a branch on it
+        let (inner2, outer2) = (if inner < 0.0 { -1.0 } else { inner * inner }, outer * outer);
+        let mut end = out.len();
+        out.resize(end + self.sites.len(), (0, 0.0));
+        for &j in self.sites {
+            let d2 = (units[j as usize] - u).norm_squared();
+            out[end] = (j, d2);
+            end += usize::from(d2 > inner2 && d2 <= outer2);
+        }
+        out.truncate(end);
+    }
+    const KEEPS: bool = false;
+}
+
+/// Clips `cell` by `source`'s candidates in shells growing from chord radius `start`
+/// until no site beyond can cut it; the radius that covered it, or `None` when that
+/// is past what `source` can tell.
+fn grow_cell<S: Source>(
+    source: &S,
+    units: &[Vec3],
+    i: usize,
+    start: f64,
+    cell: &mut impl Clip,
+    shell: &mut Shell,
+) -> Result<Option<f64>, CoverageError> {
+    let site = units[i];
+    let limit = source.limit();
+    let (mut inner, mut outer) = (-1.0, start.min(2.0).min(limit));
+    if S::KEEPS {
+        shell.kept.clear();
+    }
+    loop {
+        shell.found.clear();
+        source.shell(units, &site, inner, outer, &mut shell.found);
+        if S::KEEPS {
+            shell.kept.extend(shell.found.iter().map(|&(j, _)| j));
+            shell.outer = outer;
+        }
+        shell.sort();
+        let mut needed = cell.cutting_chord();
+        for (j, chord2) in shell.nearest_first() {
+            if chord2 > needed * needed {
+                break; // sorted: no farther candidate can cut the cell
+            }
+            if j as usize != i && cell.clip(j, units[j as usize])? {
+                needed = cell.cutting_chord();
+            }
+        }
+        if outer >= needed || outer >= 2.0 {
+            return Ok(Some(needed));
+        }
+        if outer >= limit {
+            return Ok(None);
+        }
+        inner = outer;
+        outer = needed.max(outer * 1.5).min(2.0).min(limit);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::density::{DensityField, Hotspot};
+    use crate::geometry::{Hemisphere, Spherical, Vec3};
+    use crate::integrals::Derivatives;
+    use crate::quadrature::QuadratureConfig;
+    use crate::swarm::SwarmEvaluator;
+
+    fn dome() -> Hemisphere {
+        Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// A spiral of `n` agents, every third turned by `shift` (rad) in azimuth.
+    fn spiral(n: usize, shift: f64) -> Vec<Vec3> {
+        (0..n)
+            .map(|k| {
+                let z = 1.0 - 0.95 * (k as f64 + 0.5) / n as f64;
+                let azimuth = k as f64 * 2.399_963_229_728_653 + shift * (k % 3) as f64;
+                dome().point_at(Spherical { polar: z.acos(), azimuth })
+            })
+            .collect()
+    }
+
+    /// The cells of a fresh evaluator (every cell from the grid).
+    fn fresh_cells(xs: &[Vec3]) -> Vec<crate::cell::GeodesicCell> {
+        SwarmEvaluator::new(QuadratureConfig::default())
+            .cells(&dome(), xs)
+            .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Sites that move a little, step after step, keep most cells off the grid, and the
+    /// cells are the grid's bit for bit; once their motion adds up past the kept reach,
+    /// the cells ask the grid again, and are still the grid's.
+    #[test]
+    fn kept_sites_give_the_grids_cells_while_they_can() {
+        let n = 600;
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = warm.cells(&dome(), &spiral(n, 0.0)).unwrap_or_else(|e| panic!("{e}"));
+        let (mut kept, mut queried) = (0, 0);
+        for step in 1..=40 {
+            let xs = spiral(n, 1e-3 * step as f64);
+            warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(cells, fresh_cells(&xs), "step {step}");
+            let asked = warm.grid_queries();
+            kept += n - asked;
+            queried += asked;
+        }
+        // the lists last for most steps, and are renewed as the motion outgrows them
+        assert!(kept > 40 * n * 3 / 4, "{kept} cells from kept sites in 40 steps");
+        assert!(queried > n / 4, "{queried} grid queries in 40 steps");
+    }
+
+    /// One agent that jumps across the dome next to another (so that it cuts cells whose
+    /// kept sites do not hold it) makes every cell ask the grid: the same cells as a
+    /// fresh evaluation, before and after the jump.
+    #[test]
+    fn a_site_that_jumps_is_seen_by_every_cell() {
+        let n = 300;
+        let mut xs = spiral(n, 0.0);
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        assert!(warm.grid_queries() < n / 2, "{} cells asked the grid", warm.grid_queries());
+        let beside = dome().point_at(Spherical { polar: 0.71, azimuth: 1.3 });
+        xs[0] = beside;
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(cells, fresh_cells(&xs));
+        assert_eq!(warm.grid_queries(), n);
+        assert!(cells[0].neighbours().len() >= 3);
+    }
+
+    /// Kept sites serve the fused evaluation too: the same integrals as a fresh one.
+    #[test]
+    fn kept_sites_serve_the_fused_evaluation() {
+        let density = DensityField {
+            floor: 0.1,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 1.0, 5.0)],
+        };
+        let evaluate = |sw: &mut SwarmEvaluator, xs: &[Vec3]| {
+            sw.evaluate(&dome(), xs, &density, 0.0, Derivatives::Full)
+                .unwrap_or_else(|e| panic!("{e}"))
+        };
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut out = evaluate(&mut warm, &spiral(400, 0.0));
+        let xs = spiral(400, 1e-4);
+        warm.evaluate_into(&dome(), &xs, &density, 0.0, Derivatives::Full, &mut out)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(warm.grid_queries() < 200, "{} cells asked the grid", warm.grid_queries());
+        let fresh = evaluate(&mut SwarmEvaluator::new(QuadratureConfig::default()), &xs);
+        assert_eq!(out.cells, fresh.cells);
+        assert_eq!(out.integrals, fresh.integrals);
+    }
+}
