@@ -18,15 +18,17 @@ use crate::error::CoverageError;
 use crate::geometry::Vec3;
 use crate::grid::UnitGrid;
 
-/// Most sites a cell keeps; a cell that finds more keeps none (it asks the grid).
+/// Most sites a cell keeps in place; a cell that finds more (a long cell at the
+/// equator, whose cutting chord is long) keeps them in a list of its own.
 const KEPT: usize = 30;
 /// The kept reach R as a multiple of the cell's cutting chord: the slack R − chord lets
-/// the list outlast the sites' motion for a few steps (a regular cell keeps its two
-/// nearest rings of sites, ~12).
-const KEPT_REACH: f64 = 1.3;
+/// the list outlast the sites' motion for a few steps (a cell of scale-10000 keeps 17
+/// sites on average, 8–24 mostly; 1.3 renewed lists ~2× as often, for no fewer
+/// sites visited per step, since the first shell's radius does not depend on R).
+const KEPT_REACH: f64 = 1.6;
 
 /// What one cell remembers from one evaluation to the next.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct CellMemory {
     /// The chord radius that covered the cell last time.
     radius: f64,
@@ -37,12 +39,38 @@ pub(super) struct CellMemory {
     /// Whether the last build asked the grid.
     queried: bool,
     kept: [u32; KEPT],
+    /// The kept sites when there are more than [`KEPT`] (else empty).
+    spill: Vec<u32>,
 }
 
 impl CellMemory {
     /// A cell that starts from chord radius `radius` and keeps nothing yet.
     pub(super) fn new(radius: f64) -> Self {
-        CellMemory { radius, reach: f64::NEG_INFINITY, len: 0, queried: true, kept: [0; KEPT] }
+        CellMemory {
+            radius,
+            reach: f64::NEG_INFINITY,
+            len: 0,
+            queried: true,
+            kept: [0; KEPT],
+            spill: Vec::new(),
+        }
+    }
+
+    /// The kept sites.
+    fn sites(&self) -> &[u32] {
+        if self.spill.is_empty() { &self.kept[..self.len as usize] } else { &self.spill }
+    }
+
+    /// Keeps `sites`, which hold every site within `reach` − 2·`drift`.
+    fn keep(&mut self, sites: &[u32], reach: f64) {
+        self.spill.clear();
+        if sites.len() <= KEPT {
+            self.kept[..sites.len()].copy_from_slice(sites);
+            self.len = sites.len() as u32;
+        } else {
+            self.spill.extend_from_slice(sites);
+        }
+        self.reach = reach;
     }
 
     /// Whether the last build asked the grid (rather than the kept sites).
@@ -67,7 +95,7 @@ pub(super) fn rebuild(
     // a hair inside, for the rounding of the displacements summed into the drift
     let certain = (memory.reach - 2.0 * drift) * (1.0 - 1e-12) - 1e-15;
     if certain > 0.0 {
-        let kept = Kept { sites: &memory.kept[..memory.len as usize], limit: certain };
+        let kept = Kept { sites: memory.sites(), limit: certain };
         if let Some(radius) =
             SHELL.with_borrow_mut(|shell| in_chart(&kept, units, i, start, cell, shell))
         {
@@ -86,13 +114,7 @@ pub(super) fn rebuild(
             grid.shell(units, &units[i], shell.outer, reach, &mut shell.found);
             shell.kept.extend(shell.found.iter().map(|&(j, _)| j));
         }
-        memory.len = 0;
-        memory.reach = f64::NEG_INFINITY;
-        if shell.kept.len() <= KEPT {
-            memory.kept[..shell.kept.len()].copy_from_slice(&shell.kept);
-            memory.len = shell.kept.len() as u32;
-            memory.reach = reach.max(shell.outer) + 2.0 * drift;
-        }
+        memory.keep(&shell.kept, reach.max(shell.outer) + 2.0 * drift);
         Ok::<_, CoverageError>(radius)
     })?;
     memory.radius = radius;
