@@ -358,6 +358,29 @@ mod tests {
         assert!(cells[0].neighbours().len() >= 3);
     }
 
+    /// Long cells at the equator (a swarm that stops 10° above it) keep more sites than
+    /// fit in place, and take them from their own list: the grid's cells, without asking
+    /// it.
+    #[test]
+    fn long_cells_keep_their_many_sites_apart() {
+        let n = 2000;
+        let xs: Vec<Vec3> = (0..n)
+            .map(|k| {
+                let z = 1.0 - (1.0 - 80f64.to_radians().cos()) * (k as f64 + 0.5) / n as f64;
+                let azimuth = k as f64 * 2.399_963_229_728_653;
+                dome().point_at(Spherical { polar: z.acos(), azimuth })
+            })
+            .collect();
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let spilled = warm.memory.iter().filter(|m| !m.spill.is_empty()).count();
+        assert!(spilled > 10, "{spilled} cells kept more than {} sites", super::KEPT);
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(warm.grid_queries(), 0);
+        assert_eq!(cells, fresh_cells(&xs));
+    }
+
     /// Kept sites serve the fused evaluation too: the same integrals as a fresh one.
     #[test]
     fn kept_sites_serve_the_fused_evaluation() {
