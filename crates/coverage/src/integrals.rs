@@ -97,7 +97,7 @@ pub struct CellIntegrals {
 
 impl CellIntegrals {
     /// Zeros, for [`integrate_with`] to write over.
-    fn unset(agent: u32) -> Self {
+    pub(crate) fn unset(agent: u32) -> Self {
         CellIntegrals {
             agent,
             site: Vec3::zeros(),

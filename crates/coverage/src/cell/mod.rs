@@ -162,11 +162,8 @@ impl GeodesicCell {
             boundaries: Vec::with_capacity(CAPACITY),
             normals: Vec::with_capacity(CAPACITY),
             neighbours: Vec::with_capacity(CAPACITY),
-            spare: ClipSpare(
-                Vec::with_capacity(CAPACITY),
-                Vec::with_capacity(CAPACITY),
-                Vec::with_capacity(CAPACITY),
-            ),
+            // the sphere's clip only (large cells): allocated on first use
+            spare: ClipSpare::default(),
         };
         cell.reset(agent, site);
         cell

@@ -19,7 +19,7 @@ use crate::density::Density;
 use crate::error::CoverageError;
 use crate::geometry::{Hemisphere, Vec3, tangent_part};
 use crate::grid::UnitGrid;
-use crate::integrals::{CellIntegrals, Derivatives, integrate_frozen, integrate_frozen_into};
+use crate::integrals::{CellIntegrals, Derivatives, integrate_frozen_into};
 use crate::laws::{Gains, Law, compose, normal_term, tracking_term};
 use crate::quadrature::QuadratureConfig;
 
@@ -218,19 +218,9 @@ impl SwarmEvaluator {
     ) -> Result<(), CoverageError> {
         let frozen = density.freeze(dome.radius, t);
         let cfg = self.cfg;
-        if out.integrals.len() != positions.len() || out.cells.len() != positions.len() {
-            // first evaluation (or a new swarm size): cells first, then integrals into
-            // new storage
-            let built =
-                dome.validate().and_then(|()| self.cells_into(dome, positions, &mut out.cells));
-            if let Err(e) = built {
-                out.integrals.clear();
-                return Err(e);
-            }
-            let cells = &out.cells;
-            out.integrals =
-                par_map(cells.len(), |i| integrate_frozen(dome, &cells[i], &frozen, what, &cfg));
-            return Ok(());
+        if out.integrals.len() != positions.len() {
+            // first evaluation (or a new swarm size): slots to write into
+            out.integrals = (0..positions.len() as u32).map(CellIntegrals::unset).collect();
         }
         // each cell is integrated as soon as it is built, while it is in this core's cache
         let SwarmEvaluation { cells, integrals } = out;
@@ -465,12 +455,11 @@ mod tests {
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::{Mat3, Spherical};
 
-    /// An evaluation into the last step's storage builds and integrates each cell in one
-    /// pass: the same cells and integrals as a fresh evaluation (which builds every cell
-    /// first), for the same and for moved positions; a bad position still fails, and
-    /// leaves no integrals.
+    /// An evaluation into the last step's storage (with the cells' last radii and kept
+    /// sites) gives the same cells and integrals as a fresh evaluator's, for the same and
+    /// for moved positions; a bad position still fails, and leaves no integrals.
     #[test]
-    fn the_fused_pass_gives_a_fresh_evaluations_results() {
+    fn a_warm_evaluation_gives_a_fresh_evaluators_results() {
         let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
         let at = |n: usize, shift: f64| -> Vec<Vec3> {
             (0..n)
