@@ -276,38 +276,47 @@ impl Sites {
 impl SwarmEvaluation {
     /// (∂C/∂P) y for a stacked vector y (one 3-vector per agent).
     pub fn jacobian_times(&self, y: &[Vec3]) -> Vec<Vec3> {
-        par_map(self.integrals.len(), |i| {
-            let c = &self.integrals[i];
-            let mut out = c.dc_dp_self * y[i];
-            for (j, block) in &c.dc_dp_neighbours {
-                out += block * y[*j as usize];
-            }
-            out
-        })
+        par_map(self.integrals.len(), |i| self.jacobian_row_times(i, y))
+    }
+
+    /// Agent i's row of (∂C/∂P) y.
+    fn jacobian_row_times(&self, i: usize, y: &[Vec3]) -> Vec3 {
+        let c = &self.integrals[i];
+        let mut out = c.dc_dp_self * y[i];
+        for (j, block) in &c.dc_dp_neighbours {
+            out += block * y[*j as usize];
+        }
+        out
     }
 
     /// u_{i,t} of every agent under `law` (see [`crate::laws`]).
     pub fn tangential_velocities(&self, law: Law, kappa: f64) -> Result<Vec<Vec3>, CoverageError> {
+        let laws = self.tangential(law, kappa)?;
+        Ok(par_map(self.integrals.len(), |i| laws.at(self, i)))
+    }
+
+    /// What [`Self::tangential_velocities`] needs beyond each agent's own cell: nothing
+    /// (Lloyd), every agent's tracking term w (TVD-D0, and TVD-D1, whose row i of
+    /// w + (∂C/∂P) w is then agent i's alone), or the whole answer (TVD-Dn, TVD-C).
+    fn tangential(&self, law: Law, kappa: f64) -> Result<Tangential, CoverageError> {
         let n = self.integrals.len();
-        let w = par_map(n, |i| tracking_term(&self.integrals[i], kappa));
+        let w = || par_map(n, |i| tracking_term(&self.integrals[i], kappa));
         Ok(match law {
-            Law::Lloyd => par_map(n, |i| self.integrals[i].centroid_offset() * kappa),
-            Law::TvdD0 => w,
-            Law::TvdD1 => add(&w, &self.jacobian_times(&w)),
-            Law::TvdD1Tangent => {
-                let d1 = add(&w, &self.jacobian_times(&w));
-                d1.iter().zip(&self.integrals).map(|(u, c)| tangent_part(&c.normal, u)).collect()
-            }
+            Law::Lloyd => Tangential::Lloyd(kappa),
+            Law::TvdD0 => Tangential::Given(w()),
+            Law::TvdD1 => Tangential::D1 { w: w(), tangent: false },
+            Law::TvdD1Tangent => Tangential::D1 { w: w(), tangent: true },
             Law::TvdDn { hops } => {
+                let w = w();
                 let mut term = w.clone();
                 let mut sum = w;
                 for _ in 0..hops {
                     term = self.jacobian_times(&term);
                     sum = add(&sum, &term);
                 }
-                sum
+                Tangential::Given(sum)
             }
-            Law::TvdC => self.solve_centralized(&w)?,
+            Law::TvdC => Tangential::Given(self.solve_centralized(&w())?),
         })
     }
 
@@ -404,6 +413,32 @@ impl SwarmEvaluation {
     }
 }
 
+/// The tangential velocities of one law, for [`SwarmEvaluation::tangential`].
+enum Tangential {
+    /// κ (c_i − p_i).
+    Lloyd(f64),
+    /// Every agent's, computed whole.
+    Given(Vec<Vec3>),
+    /// w_i + ((∂C/∂P) w)_i from every agent's tracking term w, projected on the
+    /// tangent plane when `tangent`.
+    D1 { w: Vec<Vec3>, tangent: bool },
+}
+
+impl Tangential {
+    /// Agent i's u_{i,t}.
+    fn at(&self, eval: &SwarmEvaluation, i: usize) -> Vec3 {
+        let c = &eval.integrals[i];
+        match self {
+            Tangential::Lloyd(kappa) => c.centroid_offset() * *kappa,
+            Tangential::Given(u) => u[i],
+            Tangential::D1 { w, tangent } => {
+                let d1 = w[i] + eval.jacobian_row_times(i, w);
+                if *tangent { tangent_part(&c.normal, &d1) } else { d1 }
+            }
+        }
+    }
+}
+
 /// Largest swarm whose centralized system is solved directly when BiCGSTAB fails
 /// (3N unknowns: 900 × 900, ~0.2 s of LU and 13 MB here).
 const DENSE_SOLVE_MAX: usize = 300;
@@ -441,11 +476,13 @@ pub fn velocities(
             eval.integrals.len()
         )));
     }
-    let tangential = eval.tangential_velocities(law, gains.kappa)?;
+    // the local laws' u_{i,t} are computed here, agent by agent, with the rest
+    let tangential = eval.tangential(law, gains.kappa)?;
     Ok(par_map(positions.len(), |i| {
         let (x, r_i) = (&positions[i], radii[i]);
         let u_n = normal_term(dome, x, r_i, gains.kappa_n);
-        compose(tangential[i] * (r_i / dome.radius), u_n, target_velocity, max_speed)
+        let u_t = tangential.at(eval, i);
+        compose(u_t * (r_i / dome.radius), u_n, target_velocity, max_speed)
     }))
 }
 
