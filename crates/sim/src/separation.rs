@@ -1,5 +1,6 @@
-//! Smallest distance between two drones, in O(N) expected time with a uniform grid
-//! (cells compared in parallel).
+//! Smallest distance between two drones, in O(N) expected time with a uniform grid: in
+//! the plane of the two widest axes when the points spread over a surface (a dome seen
+//! from above), else in 3D (cells compared in parallel).
 
 use cinedome_coverage::geometry::Vec3;
 
@@ -21,6 +22,9 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
             (lo.inf(p), hi.sup(p))
         });
     let ext = hi - lo;
+    if let Some(d) = in_the_plane(points, &lo, &ext) {
+        return d;
+    }
     let face = (ext.x * ext.y).max(ext.y * ext.z).max(ext.x * ext.z);
     // 2.6 mean spacings of N points spread over that face: one pass in practice, and few
     // enough cells that their own work stays below the pairs' (on scale-10000's dome, h =
@@ -36,6 +40,102 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
         h *= 2.0;
     }
 }
+
+/// The smallest distance by a grid of squares in the plane of the box's two widest axes:
+/// points closer than the side h in 3D are closer than h in that plane too, so they lie
+/// in the same or neighbouring squares, and the 3D distances of those pairs give the
+/// minimum once one is below h. `None` when the squares would hold too many pairs (the
+/// plane sees the points' surface edge-on, or they fill a volume thickly) or no pair
+/// is closer than h: the 3D grid then.
+fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
+    // the two widest axes
+    let mut axes = [0usize, 1, 2];
+    axes.sort_by(|&a, &b| ext[b].total_cmp(&ext[a]));
+    let (a, b) = (axes[0], axes[1]);
+    let n = points.len();
+    // ~1.3 mean spacings of N points over the plane's rectangle: on a dome seen from
+    // above, most squares hold one to three points, those over its steep rim a few more
+    let h = 1.3 * (ext[a] * ext[b] / n as f64).sqrt();
+    if h <= 0.0 || !h.is_finite() {
+        return None; // points on a line (or one point): the 3D grid handles it
+    }
+    let dim = |e: f64| ((e / h) as usize).saturating_add(1);
+    let (na, nb) = (dim(ext[a]), dim(ext[b]));
+    if na.checked_mul(nb).is_none_or(|cells| cells > MOST_CELLS_PER_POINT * n + 4096) {
+        return None;
+    }
+    let square = |p: &Vec3| {
+        let at = |v: f64, d: usize| ((v / h) as usize).min(d - 1); // v ≥ 0: p is in the box
+        at(p[a] - lo[a], na) * nb + at(p[b] - lo[b], nb)
+    };
+    // counting sort, as `Grid::new`
+    let keys: Vec<u32> = points.iter().map(|p| square(p) as u32).collect();
+    let mut start = vec![0u32; na * nb + 2];
+    for &k in &keys {
+        start[k as usize + 2] += 1;
+    }
+    // the pairs within squares: past a few per point, the points crowd some squares
+    let pairs: usize = start.iter().map(|&c| (c as usize * c as usize) / 2).sum();
+    if pairs > MOST_PAIRS_PER_POINT * n {
+        return None;
+    }
+    for k in 2..start.len() {
+        start[k] += start[k - 1];
+    }
+    let mut sorted = vec![Vec3::zeros(); n];
+    for (p, &k) in points.iter().zip(&keys) {
+        let at = &mut start[k as usize + 1];
+        sorted[*at as usize] = *p;
+        *at += 1;
+    }
+    start.pop();
+    let at =
+        |i: usize, j: usize| &sorted[start[i * nb + j] as usize..start[i * nb + j + 1] as usize];
+    // each row of squares with itself and the next, the rows in parallel
+    let row = |i: usize| {
+        let mut best = f64::INFINITY;
+        for j in 0..nb {
+            let here = at(i, j);
+            if here.is_empty() {
+                continue;
+            }
+            for (k, p) in here.iter().enumerate() {
+                for q in &here[k + 1..] {
+                    best = best.min((p - q).norm_squared());
+                }
+            }
+            // the forward half of the eight neighbours: each pair of squares once
+            let mut there: [&[Vec3]; 4] = [&[]; 4];
+            if j + 1 < nb {
+                there[0] = at(i, j + 1);
+            }
+            if i + 1 < na {
+                there[1] = at(i + 1, j);
+                if j > 0 {
+                    there[2] = at(i + 1, j - 1);
+                }
+                if j + 1 < nb {
+                    there[3] = at(i + 1, j + 1);
+                }
+            }
+            for other in there {
+                for p in here {
+                    for q in other {
+                        best = best.min((p - q).norm_squared());
+                    }
+                }
+            }
+        }
+        best
+    };
+    use rayon::prelude::*;
+    let best = (0..na).into_par_iter().with_min_len(8).map(row).reduce(|| f64::INFINITY, f64::min);
+    let best = best.sqrt();
+    (best < h).then_some(best)
+}
+
+/// Most pairs per point within the plane's squares before [`in_the_plane`] declines.
+const MOST_PAIRS_PER_POINT: usize = 8;
 
 fn brute_force(points: &[Vec3]) -> f64 {
     let mut best = f64::INFINITY;
@@ -215,6 +315,45 @@ mod tests {
             })
             .collect();
         assert_eq!(min_separation(&points), brute_force(&points));
+    }
+
+    /// A dome's points are searched in the plane, and give the brute force's minimum; a
+    /// cylinder's wall, which the plane sees edge-on (its points crowd a ring of
+    /// squares), is left to the 3D grid, which gives it too.
+    #[test]
+    fn a_dome_is_searched_in_the_plane_and_a_wall_seen_edge_on_in_3d() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let dome: Vec<Vec3> = (0..4000)
+            .map(|k| {
+                let z = 1.0 - 0.99 * (k as f64 + 0.5) / 4000.0;
+                let (s, az) = ((1.0 - z * z).sqrt(), k as f64 * 2.399_963_229_728_653);
+                Vec3::new(s * az.cos(), s * az.sin(), z) * (100.0 + 0.01 * rnd())
+            })
+            .collect();
+        let wall: Vec<Vec3> = (0..4000)
+            .map(|_| {
+                let az = std::f64::consts::TAU * rnd();
+                Vec3::new(100.0 * az.cos(), 100.0 * az.sin(), 90.0 * rnd())
+            })
+            .collect();
+        for (points, planar) in [(&dome, true), (&wall, false)] {
+            let (lo, hi) = points.iter().fold(
+                (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            );
+            let exact = brute_force(points);
+            assert_eq!(in_the_plane(points, &lo, &(hi - lo)).is_some(), planar);
+            if planar {
+                assert_eq!(in_the_plane(points, &lo, &(hi - lo)), Some(exact));
+            }
+            assert_eq!(min_separation(points), exact);
+        }
     }
 
     #[test]
