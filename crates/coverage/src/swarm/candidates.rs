@@ -112,7 +112,8 @@ pub(super) fn rebuild(
         if reach > shell.outer {
             shell.found.clear();
             grid.shell(units, &units[i], shell.outer, reach, &mut shell.found);
-            shell.kept.extend(shell.found.iter().map(|&(j, _)| j));
+            shell.sort();
+            shell.keep_in_order();
         }
         memory.keep(&shell.kept, reach.max(shell.outer) + 2.0 * drift);
         Ok::<_, CoverageError>(radius)
@@ -190,6 +191,13 @@ impl Shell {
         self.order.sort_unstable();
     }
 
+    /// Notes the sorted candidates in [`Shell::kept`]: the shells are visited outward,
+    /// so the kept sites are nearest first, and the next build's sort of them (the sites
+    /// have moved little) has little to do.
+    fn keep_in_order(&mut self) {
+        self.kept.extend(self.order.iter().map(|&key| key as u32));
+    }
+
     /// The candidates in the order of [`Shell::sort`], with their chords².
     fn nearest_first(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
         self.order.iter().map(|&key| (key as u32, f64::from_bits((key >> 32) as u64)))
@@ -262,11 +270,11 @@ fn grow_cell<S: Source>(
     loop {
         shell.found.clear();
         source.shell(units, &site, inner, outer, &mut shell.found);
+        shell.sort();
         if S::KEEPS {
-            shell.kept.extend(shell.found.iter().map(|&(j, _)| j));
+            shell.keep_in_order();
             shell.outer = outer;
         }
-        shell.sort();
         let mut needed = cell.cutting_chord();
         for (j, chord2) in shell.nearest_first() {
             if chord2 > needed * needed {
