@@ -6,9 +6,10 @@ use cinedome_coverage::geometry::Vec3;
 
 /// min_{i≠j} ‖x_i − x_j‖, or +∞ for fewer than two agents (and for non-finite input).
 ///
-/// Buckets the points in a grid of cell size h (first guess: 2.6 mean spacings of N points
-/// spread over the bounding box's largest face) and searches the 27 neighbouring cells; if
-/// no pair is closer than h, h doubles and the search repeats.
+/// First in the plane of the bounding box's two widest axes ([`in_the_plane`]); where
+/// that declines, buckets the points in a 3D grid of cell size h (first guess: 2.6 mean
+/// spacings of N points spread over the bounding box's largest face) and searches the 27
+/// neighbouring cells; if no pair is closer than h, h doubles and the search repeats.
 pub fn min_separation(points: &[Vec3]) -> f64 {
     if points.len() < 2 || points.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return f64::INFINITY;
@@ -44,9 +45,11 @@ pub fn min_separation(points: &[Vec3]) -> f64 {
 /// The smallest distance by a grid of squares in the plane of the box's two widest axes:
 /// points closer than the side h in 3D are closer than h in that plane too, so they lie
 /// in the same or neighbouring squares, and the 3D distances of those pairs give the
-/// minimum once one is below h. `None` when the squares would hold too many pairs (the
-/// plane sees the points' surface edge-on, or they fill a volume thickly) or no pair
-/// is closer than h: the 3D grid then.
+/// minimum once one is below h. `None`, for the 3D grid, when the squares would hold
+/// more than [`MOST_PAIRS_PER_POINT`] pairs per point (the projection crowds some of
+/// them: a surface seen edge-on; a volume projects evenly, and is searched here), when
+/// there would be too many squares or h is not a positive number (points on a line),
+/// or when no pair is closer than h.
 fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
     // the two widest axes
     let mut axes = [0usize, 1, 2];

@@ -32,9 +32,11 @@ const KEPT_REACH: f64 = 1.6;
 pub(super) struct CellMemory {
     /// The chord radius that covered the cell last time.
     radius: f64,
-    /// R + 2·(the drift when the list was kept): the list holds every site within
-    /// `reach − 2·drift` now.
+    /// R: the list held every site within this chord of the site when it was kept.
     reach: f64,
+    /// The drift when the list was kept: it holds every site within
+    /// R − 2·(drift − kept_at) now.
+    kept_at: f64,
     len: u32,
     /// Whether the last build asked the grid.
     queried: bool,
@@ -49,6 +51,7 @@ impl CellMemory {
         CellMemory {
             radius,
             reach: f64::NEG_INFINITY,
+            kept_at: 0.0,
             len: 0,
             queried: true,
             kept: [0; KEPT],
@@ -61,8 +64,9 @@ impl CellMemory {
         if self.spill.is_empty() { &self.kept[..self.len as usize] } else { &self.spill }
     }
 
-    /// Keeps `sites`, which hold every site within `reach` − 2·`drift`.
-    fn keep(&mut self, sites: &[u32], reach: f64) {
+    /// Keeps `sites`, which hold every site within chord `reach` of the cell's site now,
+    /// when the evaluator's drift is `drift`.
+    fn keep(&mut self, sites: &[u32], reach: f64, drift: f64) {
         self.spill.clear();
         if sites.len() <= KEPT {
             self.kept[..sites.len()].copy_from_slice(sites);
@@ -70,7 +74,15 @@ impl CellMemory {
         } else {
             self.spill.extend_from_slice(sites);
         }
-        self.reach = reach;
+        (self.reach, self.kept_at) = (reach, drift);
+    }
+
+    /// The chord within which the kept sites hold every site now, at drift `drift`; a
+    /// hair inside, for the rounding of the chords (relative) and of the drifts (on
+    /// their own scale, which grows over a long run).
+    fn certain(&self, drift: f64) -> f64 {
+        let moved = 2.0 * (drift - self.kept_at);
+        (self.reach - moved) * (1.0 - 1e-12) - 1e-15 - 8.0 * f64::EPSILON * drift
     }
 
     /// Whether the last build asked the grid (rather than the kept sites).
@@ -92,8 +104,7 @@ pub(super) fn rebuild(
     memory: &mut CellMemory,
 ) -> Result<(), CoverageError> {
     let start = memory.radius * 1.1;
-    // a hair inside, for the rounding of the displacements summed into the drift
-    let certain = (memory.reach - 2.0 * drift) * (1.0 - 1e-12) - 1e-15;
+    let certain = memory.certain(drift);
     if certain > 0.0 {
         let kept = Kept { sites: memory.sites(), limit: certain };
         if let Some(radius) =
@@ -115,7 +126,7 @@ pub(super) fn rebuild(
             shell.sort();
             shell.keep_in_order();
         }
-        memory.keep(&shell.kept, reach.max(shell.outer) + 2.0 * drift);
+        memory.keep(&shell.kept, reach.max(shell.outer), drift);
         Ok::<_, CoverageError>(radius)
     })?;
     memory.radius = radius;
@@ -364,6 +375,43 @@ mod tests {
         assert_eq!(cells, fresh_cells(&xs));
         assert_eq!(warm.grid_queries(), n);
         assert!(cells[0].neighbours().len() >= 3);
+    }
+
+    /// A site just beyond a cell's kept reach R that moves toward the cell while the cell's
+    /// site moves toward it, each by δ (the chord between them shrinks by up to 2δ, so
+    /// the drift δ must count twice), until it cuts the cell: the cell asks the grid and
+    /// has it as a neighbour, as a fresh evaluation does. Counting the drift once would
+    /// trust the kept sites within R − δ, which hold the cell's whole cutting chord but
+    /// not that site.
+    #[test]
+    fn a_site_that_crosses_the_kept_reach_from_outside_is_seen() {
+        let n = 300;
+        let mut xs = spiral(n, 0.0);
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let i = 150;
+        let unit = |x: &Vec3| x.normalize();
+        let (ui, memory) = (unit(&xs[i]), &warm.memory[i]);
+        let needed = memory.radius;
+        // the nearest site that the cell did not keep
+        let k = (0..n)
+            .filter(|j| !memory.sites().contains(&(*j as u32)))
+            .min_by(|&a, &b| (unit(&xs[a]) - ui).norm().total_cmp(&(unit(&xs[b]) - ui).norm()))
+            .unwrap_or_else(|| panic!("every site kept"));
+        let uk = unit(&xs[k]);
+        let chord = (uk - ui).norm();
+        assert!(chord > memory.reach, "{chord} within the kept reach {}", memory.reach);
+        // both move by δ along their chord, to half the cell's cutting chord apart
+        let delta = 0.5 * (chord - 0.5 * needed);
+        let toward = (uk - ui) / chord;
+        xs[i] = dome().point(&(ui + toward * delta).normalize());
+        xs[k] = dome().point(&(uk - toward * delta).normalize());
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let fresh = fresh_cells(&xs);
+        assert!(fresh[i].neighbours().iter().any(|nb| nb.id == k as u32), "{k} does not cut");
+        assert!(warm.memory[i].queried());
+        assert_eq!(cells, fresh);
     }
 
     /// Long cells at the equator (a swarm that stops 10° above it) keep more sites than

@@ -150,7 +150,8 @@ impl SwarmEvaluator {
     }
 
     /// How many cells of the last evaluation asked the grid for their candidates (the
-    /// others took them from the sites they kept).
+    /// others took them from the sites they kept; after a failed evaluation, the cells
+    /// it did not reach count as they did the time before).
     pub fn grid_queries(&self) -> usize {
         self.memory.iter().filter(|m| m.queried()).count()
     }
@@ -175,11 +176,13 @@ impl SwarmEvaluator {
         let default_start = 2.5 * (2.0 * std::f64::consts::PI / units.len() as f64).sqrt();
         if self.memory.len() != units.len() || self.last_units.len() != units.len() {
             self.memory = vec![CellMemory::new(default_start); units.len()];
+            self.drift = 0.0;
         } else {
             let moved =
                 units.iter().zip(&self.last_units).map(|(u, v)| (u - v).norm()).fold(0.0, f64::max);
-            // NaN cannot reach here (the directions are validated), nor can a decrease
-            self.drift += moved * (1.0 + 1e-12);
+            // rounded up, so that the sum bounds the displacements it adds up (NaN cannot
+            // reach here: the directions are validated)
+            self.drift = (self.drift + moved * (1.0 + 1e-12)).next_up();
         }
         cells.truncate(units.len());
         while cells.len() < units.len() {
@@ -531,6 +534,50 @@ mod tests {
             warm.evaluate_into(&dome, &bad, &density, 0.0, Derivatives::Full, &mut out).is_err()
         );
         assert!(out.integrals.is_empty());
+    }
+
+    /// The local laws computed agent by agent give the bits of the whole-swarm algebra:
+    /// TVD-D1 is w + (∂C/∂P) w, its tangent variant that projected, TVD-D0 w, Lloyd
+    /// κ (c − p); and `velocities` composes each with the normal term.
+    #[test]
+    fn local_laws_agent_by_agent_are_the_swarms_algebra() {
+        let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
+        let xs: Vec<Vec3> = (0..200)
+            .map(|k| {
+                let z = 1.0 - 0.9 * (k as f64 + 0.5) / 200.0;
+                let azimuth = k as f64 * 2.399_963_229_728_653;
+                dome.point_at(Spherical { polar: z.acos(), azimuth })
+                    * (1.0 + 1e-3 * (k % 5) as f64)
+            })
+            .collect();
+        let density = DensityField {
+            floor: 0.1,
+            hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 1.5, 5.0)],
+        };
+        let eval = SwarmEvaluator::new(QuadratureConfig::default())
+            .evaluate(&dome, &xs, &density, 0.0, Derivatives::Full)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let kappa = 0.7;
+        let law = |l| eval.tangential_velocities(l, kappa).unwrap_or_else(|e| panic!("{e}"));
+        let w: Vec<Vec3> = eval.integrals.iter().map(|c| tracking_term(c, kappa)).collect();
+        let d1 = add(&w, &eval.jacobian_times(&w));
+        assert_eq!(law(Law::TvdD0), w);
+        assert_eq!(law(Law::TvdD1), d1);
+        let tangent: Vec<Vec3> =
+            d1.iter().zip(&eval.integrals).map(|(u, c)| tangent_part(&c.normal, u)).collect();
+        assert_eq!(law(Law::TvdD1Tangent), tangent);
+        let lloyd: Vec<Vec3> = eval.integrals.iter().map(|c| c.centroid_offset() * kappa).collect();
+        assert_eq!(law(Law::Lloyd), lloyd);
+        assert!(d1.iter().zip(&w).any(|(a, b)| (a - b).norm() > 1e-6), "no Jacobian term");
+        let gains = Gains { kappa, kappa_n: 2.0 };
+        let radii: Vec<f64> = (0..xs.len()).map(|k| 8.0 + 0.01 * (k % 3) as f64).collect();
+        let target = Vec3::new(0.3, -0.1, 0.0);
+        let v = velocities(&dome, &xs, &eval, Law::TvdD1, gains, &radii, target, 2.0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for (i, v) in v.iter().enumerate() {
+            let u_n = normal_term(&dome, &xs[i], radii[i], gains.kappa_n);
+            assert_eq!(*v, compose(d1[i] * (radii[i] / dome.radius), u_n, target, 2.0));
+        }
     }
 
     /// The direct fallback of TVD-C solves the same system as BiCGSTAB, and declines
