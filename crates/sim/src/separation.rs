@@ -300,16 +300,20 @@ mod tests {
         }
     }
 
-    #[test]
-    fn thousands_of_points_match_brute_force() {
-        // a dome-like shell of 3000 points: many occupied cells, several passes of h
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut rnd = || {
+    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `state`.
+    fn xorshift(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn thousands_of_points_match_brute_force() {
+        // a dome-like shell of 3000 points: many occupied cells, several passes of h
+        let mut rnd = xorshift(0x9e37_79b9_7f4a_7c15_u64);
         let points: Vec<Vec3> = (0..3000)
             .map(|_| {
                 let (z, az) = (rnd(), std::f64::consts::TAU * rnd());
@@ -325,13 +329,7 @@ mod tests {
     /// squares), is left to the 3D grid, which gives it too.
     #[test]
     fn a_dome_is_searched_in_the_plane_and_a_wall_seen_edge_on_in_3d() {
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut rnd = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = xorshift(0x2545_f491_4f6c_dd1d_u64);
         let dome: Vec<Vec3> = (0..4000)
             .map(|k| {
                 let z = 1.0 - 0.99 * (k as f64 + 0.5) / 4000.0;

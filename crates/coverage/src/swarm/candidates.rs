@@ -329,6 +329,15 @@ mod tests {
             .collect()
     }
 
+    /// An evaluator that has built the cells of `xs` twice (the second time from the
+    /// sites the first kept), and those cells.
+    fn warmed(xs: &[Vec3]) -> (SwarmEvaluator, Vec<crate::cell::GeodesicCell>) {
+        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = warm.cells(&dome(), xs).unwrap_or_else(|e| panic!("{e}"));
+        warm.cells_into(&dome(), xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        (warm, cells)
+    }
+
     /// The cells of a fresh evaluator (every cell from the grid).
     fn fresh_cells(xs: &[Vec3]) -> Vec<crate::cell::GeodesicCell> {
         SwarmEvaluator::new(QuadratureConfig::default())
@@ -365,9 +374,7 @@ mod tests {
     fn a_site_that_jumps_is_seen_by_every_cell() {
         let n = 300;
         let mut xs = spiral(n, 0.0);
-        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
-        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
-        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let (mut warm, mut cells) = warmed(&xs);
         assert!(warm.grid_queries() < n / 2, "{} cells asked the grid", warm.grid_queries());
         let beside = dome().point_at(Spherical { polar: 0.71, azimuth: 1.3 });
         xs[0] = beside;
@@ -387,9 +394,7 @@ mod tests {
     fn a_site_that_crosses_the_kept_reach_from_outside_is_seen() {
         let n = 300;
         let mut xs = spiral(n, 0.0);
-        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
-        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
-        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let (mut warm, mut cells) = warmed(&xs);
         let i = 150;
         let unit = |x: &Vec3| x.normalize();
         let (ui, memory) = (unit(&xs[i]), &warm.memory[i]);
@@ -427,9 +432,7 @@ mod tests {
                 dome().point_at(Spherical { polar: z.acos(), azimuth })
             })
             .collect();
-        let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
-        let mut cells = warm.cells(&dome(), &xs).unwrap_or_else(|e| panic!("{e}"));
-        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        let (mut warm, mut cells) = warmed(&xs);
         let spilled = warm.memory.iter().filter(|m| !m.spill.is_empty()).count();
         assert!(spilled > 10, "{spilled} cells kept more than {} sites", super::KEPT);
         warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));

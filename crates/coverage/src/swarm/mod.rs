@@ -495,21 +495,25 @@ mod tests {
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::{Mat3, Spherical};
 
+    /// `n` agents on a spiral over the top `1 − cap` of z (polar up to acos(1 − cap)),
+    /// every third turned by `shift` (rad) in azimuth.
+    fn spiral(dome: &Hemisphere, n: usize, cap: f64, shift: f64) -> Vec<Vec3> {
+        (0..n)
+            .map(|k| {
+                let z = 1.0 - cap * (k as f64 + 0.5) / n as f64;
+                let azimuth = k as f64 * 2.399_963_229_728_653 + shift * (k % 3) as f64;
+                dome.point_at(Spherical { polar: z.acos(), azimuth })
+            })
+            .collect()
+    }
+
     /// An evaluation into the last step's storage (with the cells' last radii and kept
     /// sites) gives the same cells and integrals as a fresh evaluator's, for the same and
     /// for moved positions; a bad position still fails, and leaves no integrals.
     #[test]
     fn a_warm_evaluation_gives_a_fresh_evaluators_results() {
         let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
-        let at = |n: usize, shift: f64| -> Vec<Vec3> {
-            (0..n)
-                .map(|k| {
-                    let z = 1.0 - 0.95 * (k as f64 + 0.5) / n as f64;
-                    let azimuth = k as f64 * 2.399_963_229_728_653 + shift * (k % 3) as f64;
-                    dome.point_at(Spherical { polar: z.acos(), azimuth })
-                })
-                .collect()
-        };
+        let at = |n: usize, shift: f64| spiral(&dome, n, 0.95, shift);
         let density = DensityField {
             floor: 0.1,
             hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 1.0, 5.0)],
@@ -542,13 +546,9 @@ mod tests {
     #[test]
     fn local_laws_agent_by_agent_are_the_swarms_algebra() {
         let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
-        let xs: Vec<Vec3> = (0..200)
-            .map(|k| {
-                let z = 1.0 - 0.9 * (k as f64 + 0.5) / 200.0;
-                let azimuth = k as f64 * 2.399_963_229_728_653;
-                dome.point_at(Spherical { polar: z.acos(), azimuth })
-                    * (1.0 + 1e-3 * (k % 5) as f64)
-            })
+        // off the dome by up to 4 mm, so that the normal term is not zero
+        let xs: Vec<Vec3> = (spiral(&dome, 200, 0.9, 0.0).into_iter().enumerate())
+            .map(|(k, x)| x * (1.0 + 1e-3 * (k % 5) as f64))
             .collect();
         let density = DensityField {
             floor: 0.1,
@@ -585,14 +585,7 @@ mod tests {
     #[test]
     fn dense_and_iterative_centralized_solves_agree() {
         let dome = Hemisphere::new(Vec3::zeros(), 8.0).unwrap_or_else(|e| panic!("{e}"));
-        let n = 40;
-        let xs: Vec<Vec3> = (0..n)
-            .map(|k| {
-                let z = 1.0 - 0.9 * (k as f64 + 0.5) / n as f64;
-                let azimuth = k as f64 * 2.399_963_229_728_653;
-                dome.point_at(Spherical { polar: z.acos(), azimuth })
-            })
-            .collect();
+        let xs = spiral(&dome, 40, 0.9, 0.0);
         let density = DensityField {
             floor: 0.1,
             hotspots: vec![Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.3 }, 2.0, 5.0)],
