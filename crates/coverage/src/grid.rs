@@ -70,14 +70,9 @@ impl UnitGrid {
         outer: f64,
         out: &mut Vec<(u32, f64)>,
     ) {
-        let (inner2, outer2) = (if inner < 0.0 { -1.0 } else { inner * inner }, outer * outer);
         if outer >= 2.0 {
-            for (j, v) in units.iter().enumerate() {
-                let d2 = (v - u).norm_squared();
-                if d2 > inner2 && d2 <= outer2 {
-                    out.push((j as u32, d2));
-                }
-            }
+            let all = units.iter().enumerate().map(|(j, v)| (j as u32, v));
+            push_in_shell(u, inner, outer, all, out);
             return;
         }
         let lo = |x: f64| Self::coord(self.dim, self.inv_h, x - outer);
@@ -87,17 +82,32 @@ impl UnitGrid {
                 let row = (i * self.dim + j) * self.dim;
                 let (k0, k1) = (row + lo(u.z), row + hi(u.z));
                 let (s, e) = (self.start[k0] as usize, self.start[k1 + 1] as usize);
-                // every site is written, and kept by advancing the end past it: no branch
-                // on a comparison that goes either way (a third of the sites pass)
-                let mut end = out.len();
-                out.resize(end + (e - s), (0, 0.0));
-                for (&idx, v) in self.order[s..e].iter().zip(&self.sorted[s..e]) {
-                    let d2 = (v - u).norm_squared();
-                    out[end] = (idx, d2);
-                    end += usize::from(d2 > inner2 && d2 <= outer2);
-                }
-                out.truncate(end);
+                let bins = self.order[s..e].iter().copied().zip(&self.sorted[s..e]);
+                push_in_shell(u, inner, outer, bins, out);
             }
         }
     }
+}
+
+/// Appends to `out` every one of `sites` (index, unit vector) with
+/// `inner < ‖v − u‖ ≤ outer`, as (index, chord²); a negative `inner` keeps u itself. Every
+/// site is written, and kept by advancing the end past it: no branch on a comparison that
+/// goes either way (a third of a grid query's sites pass).
+#[inline(always)]
+pub(crate) fn push_in_shell<'a>(
+    u: &Vec3,
+    inner: f64,
+    outer: f64,
+    sites: impl ExactSizeIterator<Item = (u32, &'a Vec3)>,
+    out: &mut Vec<(u32, f64)>,
+) {
+    let (inner2, outer2) = (if inner < 0.0 { -1.0 } else { inner * inner }, outer * outer);
+    let mut end = out.len();
+    out.resize(end + sites.len(), (0, 0.0));
+    for (idx, v) in sites {
+        let d2 = (v - u).norm_squared();
+        out[end] = (idx, d2);
+        end += usize::from(d2 > inner2 && d2 <= outer2);
+    }
+    out.truncate(end);
 }

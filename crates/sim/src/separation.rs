@@ -71,27 +71,13 @@ fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
         let at = |v: f64, d: usize| ((v / h) as usize).min(d - 1); // v ≥ 0: p is in the box
         at(p[a] - lo[a], na) * nb + at(p[b] - lo[b], nb)
     };
-    // counting sort, as `Grid::new`
     let keys: Vec<u32> = points.iter().map(|p| square(p) as u32).collect();
-    let mut start = vec![0u32; na * nb + 2];
-    for &k in &keys {
-        start[k as usize + 2] += 1;
-    }
+    let Buckets { start, sorted, .. } = Buckets::new(points, keys, na * nb);
     // the pairs within squares: past a few per point, the points crowd some squares
-    let pairs: usize = start.iter().map(|&c| (c as usize * c as usize) / 2).sum();
+    let pairs: usize = start.windows(2).map(|w| ((w[1] - w[0]) as usize).pow(2) / 2).sum();
     if pairs > MOST_PAIRS_PER_POINT * n {
         return None;
     }
-    for k in 2..start.len() {
-        start[k] += start[k - 1];
-    }
-    let mut sorted = vec![Vec3::zeros(); n];
-    for (p, &k) in points.iter().zip(&keys) {
-        let at = &mut start[k as usize + 1];
-        sorted[*at as usize] = *p;
-        *at += 1;
-    }
-    start.pop();
     let at =
         |i: usize, j: usize| &sorted[start[i * nb + j] as usize..start[i * nb + j + 1] as usize];
     // each row of squares with itself and the next, the rows in parallel
@@ -102,11 +88,7 @@ fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
             if here.is_empty() {
                 continue;
             }
-            for (k, p) in here.iter().enumerate() {
-                for q in &here[k + 1..] {
-                    best = best.min((p - q).norm_squared());
-                }
-            }
+            best = best.min(closest_within(here));
             // the forward half of the eight neighbours: each pair of squares once
             let mut there: [&[Vec3]; 4] = [&[]; 4];
             if j + 1 < nb {
@@ -122,11 +104,7 @@ fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
                 }
             }
             for other in there {
-                for p in here {
-                    for q in other {
-                        best = best.min((p - q).norm_squared());
-                    }
-                }
+                best = best.min(closest_between(here, other));
             }
         }
         best
@@ -141,13 +119,60 @@ fn in_the_plane(points: &[Vec3], lo: &Vec3, ext: &Vec3) -> Option<f64> {
 const MOST_PAIRS_PER_POINT: usize = 8;
 
 fn brute_force(points: &[Vec3]) -> f64 {
+    closest_within(points).sqrt()
+}
+
+/// The least squared distance between two of `points` (+∞ for fewer than two).
+fn closest_within(points: &[Vec3]) -> f64 {
     let mut best = f64::INFINITY;
-    for i in 0..points.len() {
-        for j in 0..i {
-            best = best.min((points[i] - points[j]).norm_squared());
+    for (k, p) in points.iter().enumerate() {
+        best = best.min(closest_between(std::slice::from_ref(p), &points[k + 1..]));
+    }
+    best
+}
+
+/// The least squared distance from one of `a` to one of `b` (+∞ if either is empty).
+fn closest_between(a: &[Vec3], b: &[Vec3]) -> f64 {
+    let mut best = f64::INFINITY;
+    for p in a {
+        for q in b {
+            best = best.min((p - q).norm_squared());
         }
     }
-    best.sqrt()
+    best
+}
+
+/// Points bucketed by a counting sort on their keys (each below the number of buckets):
+/// bucket k's points are `sorted[start[k]..start[k + 1]]`, and `keys` are their keys in
+/// that order.
+struct Buckets {
+    start: Vec<u32>,
+    sorted: Vec<Vec3>,
+    keys: Vec<u32>,
+}
+
+impl Buckets {
+    fn new(points: &[Vec3], keys: Vec<u32>, buckets: usize) -> Self {
+        // as in the coverage crate's `UnitGrid`: bucket k's count in slot k + 2, prefix
+        // sums, then the scatter advances slot k + 1 from k's first place to k + 1's, so
+        // that slots 0..=buckets are the starts
+        let mut start = vec![0u32; buckets + 2];
+        for &k in &keys {
+            start[k as usize + 2] += 1;
+        }
+        for k in 2..start.len() {
+            start[k] += start[k - 1];
+        }
+        let mut sorted = vec![Vec3::zeros(); points.len()];
+        let mut sorted_keys = vec![0u32; points.len()];
+        for (p, &k) in points.iter().zip(&keys) {
+            let at = &mut start[k as usize + 1];
+            (sorted[*at as usize], sorted_keys[*at as usize]) = (*p, k);
+            *at += 1;
+        }
+        start.pop();
+        Buckets { start, sorted, keys: sorted_keys }
+    }
 }
 
 /// Cell offsets of the forward half of a cell's 26 neighbours: each pair of adjacent
@@ -204,26 +229,10 @@ impl Grid {
             ((at(q.x, dims[0]) * dims[1] + at(q.y, dims[1])) * dims[2] + at(q.z, dims[2])) as u32
         };
         let cells: Vec<u32> = points.iter().map(index).collect();
-        // counting sort as in the coverage crate's `UnitGrid`: cell c's count in slot
-        // c + 2, prefix sums, then the scatter advances slot c + 1 from c's first place to
-        // c + 1's, so that slots 0..=cells are the starts
-        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 2];
-        for &c in &cells {
-            start[c as usize + 2] += 1;
-        }
-        for c in 2..start.len() {
-            start[c] += start[c - 1];
-        }
-        let mut sorted = vec![Vec3::zeros(); points.len()];
-        let mut sorted_cells = vec![0u32; points.len()];
-        for (p, &c) in points.iter().zip(&cells) {
-            let at = &mut start[c as usize + 1];
-            (sorted[*at as usize], sorted_cells[*at as usize]) = (*p, c);
-            *at += 1;
-        }
-        start.pop();
+        let Buckets { start, sorted, keys } =
+            Buckets::new(points, cells, dims[0] * dims[1] * dims[2]);
         // the occupied cells from the sorted points: O(N), not a scan of every cell
-        let mut occupied = sorted_cells;
+        let mut occupied = keys;
         occupied.dedup();
         Grid { h, dims, start, sorted, occupied }
     }
@@ -246,19 +255,9 @@ impl Grid {
         let closest_from = |&c: &u32| {
             let (x, y, z) = (i64::from(c / (ny * nz)), i64::from(c / nz % ny), i64::from(c % nz));
             let here = self.points_at(x, y, z);
-            let mut best = f64::INFINITY;
-            for (a, p) in here.iter().enumerate() {
-                for q in &here[a + 1..] {
-                    best = best.min((p - q).norm_squared());
-                }
-            }
+            let mut best = closest_within(here);
             for (dx, dy, dz) in FORWARD {
-                let there = self.points_at(x + dx, y + dy, z + dz);
-                for p in here {
-                    for q in there {
-                        best = best.min((p - q).norm_squared());
-                    }
-                }
+                best = best.min(closest_between(here, self.points_at(x + dx, y + dy, z + dz)));
             }
             best
         };

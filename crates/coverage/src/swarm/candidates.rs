@@ -247,7 +247,8 @@ impl Source for Kept<'_> {
         self.limit
     }
     fn shell(&self, units: &[Vec3], u: &Vec3, inner: f64, outer: f64, out: &mut Vec<(u32, f64)>) {
-        // the grid's test, on the same chords², without a branch on it
+        // `grid::push_in_shell`'s test on the same chords², its loop written out: through
+        // an iterator of (index, &unit) the cells took 2–3 % longer
         let (inner2, outer2) = (if inner < 0.0 { -1.0 } else { inner * inner }, outer * outer);
         let mut end = out.len();
         out.resize(end + self.sites.len(), (0, 0.0));
@@ -376,6 +377,9 @@ mod tests {
         let mut xs = spiral(n, 0.0);
         let (mut warm, mut cells) = warmed(&xs);
         assert!(warm.grid_queries() < n / 2, "{} cells asked the grid", warm.grid_queries());
+        // no motion, no drift: not even rounded up to a subnormal number, whose
+        // arithmetic in every cell's certificate is slow
+        assert_eq!(warm.drift, 0.0);
         let beside = dome().point_at(Spherical { polar: 0.71, azimuth: 1.3 });
         xs[0] = beside;
         warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));

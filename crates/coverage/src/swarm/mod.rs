@@ -181,8 +181,12 @@ impl SwarmEvaluator {
             let moved =
                 units.iter().zip(&self.last_units).map(|(u, v)| (u - v).norm()).fold(0.0, f64::max);
             // rounded up, so that the sum bounds the displacements it adds up (NaN cannot
-            // reach here: the directions are validated)
-            self.drift = (self.drift + moved * (1.0 + 1e-12)).next_up();
+            // reach here: the directions are validated); a step without motion adds
+            // nothing and rounds nothing: rounding 0 up would make the drift a subnormal
+            // number, whose arithmetic in every cell's certificate is many times slower
+            if moved > 0.0 {
+                self.drift = (self.drift + moved * (1.0 + 1e-12)).next_up();
+            }
         }
         cells.truncate(units.len());
         while cells.len() < units.len() {
