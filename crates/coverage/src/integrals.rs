@@ -502,13 +502,12 @@ fn place_arc_node(
 ) {
     let s = mid + half * x;
     let (px, py, pz) = (c.a.x + c.step.x * s, c.a.y + c.step.y * s, c.a.z + c.step.z * s);
-    let n2 = px * px + py * py + pz * pz;
-    let norm = n2.sqrt();
+    let inv = (px * px + py * py + pz * pz).sqrt().recip();
     let inside = i < lanes.len;
-    lanes.x[i] = if inside { px / norm } else { 0.0 };
-    lanes.y[i] = if inside { py / norm } else { 0.0 };
-    lanes.z[i] = if inside { pz / norm } else { 1.0 };
-    weights[i] = w * (half * c.rate / n2);
+    lanes.x[i] = if inside { px * inv } else { 0.0 };
+    lanes.y[i] = if inside { py * inv } else { 0.0 };
+    lanes.z[i] = if inside { pz * inv } else { 1.0 };
+    weights[i] = w * (half * c.rate * (inv * inv));
 }
 
 /// Gauss–Legendre 4 or 5 on whole arcs (`chords`), their nodes packed a chunk at a time
@@ -565,11 +564,19 @@ impl<F: FrozenDensity, const N: usize> crate::simd::NodeWork for PackedArcs<'_, 
             let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
             let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
             let columns = nodes::arc_lanes(&chunk, &f.site, f.series_terms, f.exact);
-            for i in 0..len {
-                let sum = &mut self.sums[(from + i) / rule.len()];
-                for (a, column) in sum.iter_mut().zip(&columns) {
-                    *a += column[i];
+            // each arc's lanes added in their order, its sums held in registers
+            let mut i = 0;
+            while i < len {
+                let arc = (from + i) / rule.len();
+                let end = ((arc + 1) * rule.len() - from).min(len);
+                let mut sum = self.sums[arc];
+                for lane in i..end {
+                    for (a, column) in sum.iter_mut().zip(&columns) {
+                        *a += column[lane];
+                    }
                 }
+                self.sums[arc] = sum;
+                i = end;
             }
         }
     }

@@ -526,8 +526,9 @@ impl Chord {
     #[inline]
     pub(crate) fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
         let p = self.a + self.step * (mid + half * x);
-        let n2 = p.norm_squared();
-        (p / n2.sqrt(), half * self.rate / n2)
+        // one division per node: the reciprocal of the norm, then products
+        let inv = p.norm_squared().sqrt().recip();
+        (p * inv, half * self.rate * (inv * inv))
     }
 }
 
