@@ -59,6 +59,14 @@ fn par_map<T: Send, F: Fn(usize) -> T + Sync + Send>(n: usize, f: F) -> Vec<T> {
 /// the next element to pay, short enough for small swarms to spread over the cores.
 const MOST_RUN: usize = 32;
 
+/// Most runs per rayon job of [`par_update`]. Left to itself, rayon splits an indexed
+/// iterator into a few pieces per thread and splits a piece again only when it is
+/// stolen before it starts: the last pieces ran on one core while the other had
+/// nothing left (with two threads, one finished 1.5–4 ms before the other in an 18 ms
+/// evaluation of 10,000 D1 cells). Jobs of at most 4 runs (~128 cells, ~0.2 ms) leave
+/// a tail that short; the evaluation took 7 % less.
+const MOST_RUNS_PER_JOB: usize = 4;
+
 /// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature, in runs of
 /// up to [`MOST_RUN`] consecutive indices (at least 64 runs), with `ahead(a_{i+1},
 /// c_{i+1})` called before each `f(i, …)` (so that the next element's memory can be
@@ -95,6 +103,7 @@ where
             .zip(b.par_chunks_mut(run_len))
             .zip(c.par_chunks_mut(run_len))
             .enumerate()
+            .with_max_len(MOST_RUNS_PER_JOB)
             .map(|(k, ((a, b), c))| run(k * run_len, a, b, c))
             .filter_map(Result::err)
             .find_first(|_| true)
