@@ -149,6 +149,32 @@ pub trait FrozenDensity: Sync {
         features.clear();
         0.0
     }
+
+    /// [`FrozenDensity::scale_and_features`], and which of the density's terms (its hot
+    /// spots, in order) can change φ, or ∂φ/∂t when `with_rate`, anywhere in the cell:
+    /// bit k for term k, for [`FrozenDensity::sample_lanes_of`]. Every bit by default.
+    fn scale_features_and_terms(
+        &self,
+        cell: &GeodesicCell,
+        _with_rate: bool,
+        features: &mut Vec<DensityFeature>,
+    ) -> (f64, u64) {
+        (self.scale_and_features(cell, features), u64::MAX)
+    }
+
+    /// [`FrozenDensity::sample_lanes`] of the terms in `terms` alone
+    /// ([`FrozenDensity::scale_features_and_terms`]): the same bits in the cell it was
+    /// made for. The default samples every term.
+    #[inline(always)]
+    fn sample_lanes_of(
+        &self,
+        lanes: &Lanes,
+        ln_scale: f64,
+        with_rate: bool,
+        _terms: u64,
+    ) -> ([f64; LANES], [f64; LANES]) {
+        self.sample_lanes(lanes, ln_scale, with_rate)
+    }
 }
 
 /// A localized feature of a density: centre (unit vector), angular width w (radians) of
@@ -425,9 +451,24 @@ impl FrozenDensity for FrozenField {
         ln_scale: f64,
         with_rate: bool,
     ) -> ([f64; LANES], [f64; LANES]) {
+        self.sample_lanes_of(lanes, ln_scale, with_rate, u64::MAX)
+    }
+
+    #[inline(always)]
+    fn sample_lanes_of(
+        &self,
+        lanes: &Lanes,
+        ln_scale: f64,
+        with_rate: bool,
+        terms: u64,
+    ) -> ([f64; LANES], [f64; LANES]) {
         let mut values = [crate::fastmath::exp(self.ln_floor - ln_scale); LANES];
         let mut rates = [0.0; LANES];
-        for h in &self.hotspots {
+        for (k, h) in self.hotspots.iter().enumerate() {
+            // a hot spot past the 64th is always sampled
+            if k < 64 && terms & (1 << k) == 0 {
+                continue;
+            }
             let shift = h.ln_amplitude - ln_scale;
             // a hot spot that neither moves nor pulses adds exactly 0 to ∂φ/∂t
             if with_rate && !h.is_steady() {
@@ -443,6 +484,20 @@ impl FrozenDensity for FrozenField {
     /// to the site minus the security angle R — exact enough when that bound is within
     /// e^30 of φ at the site, else the exact distance to the polygon is computed.
     fn scale_and_features(&self, cell: &GeodesicCell, features: &mut Vec<DensityFeature>) -> f64 {
+        self.scale_features_and_terms(cell, true, features).0
+    }
+
+    /// A hot spot is left out where it is below 2⁻⁵⁵ of the floor over the whole cell
+    /// (at its lower bound of the distance), and steady when `with_rate`: added to the
+    /// floor (and to the other hot spots, which only make the sum larger), it changes no
+    /// bit of φ, as its ∂φ/∂t of 0 changes none of the rate's. Far from a hot spot over
+    /// a floor, that saves its arctangent and exponential at every node.
+    fn scale_features_and_terms(
+        &self,
+        cell: &GeodesicCell,
+        with_rate: bool,
+        features: &mut Vec<DensityFeature>,
+    ) -> (f64, u64) {
         let reach = cell.security_angle();
         let nearest = |h: &FrozenHotspot| {
             let d_site = angle_between(cell.site(), &h.center);
@@ -479,7 +534,15 @@ impl FrozenDensity for FrozenField {
                     ln_peak_over_floor: h.ln_amplitude - self.ln_floor,
                 }),
         );
-        ln_scale
+        // −∞ without a floor: nothing is left out
+        let negligible = self.ln_floor - 55.0 * std::f64::consts::LN_2;
+        let mut terms = u64::MAX;
+        for (k, h) in self.hotspots.iter().enumerate().take(64) {
+            if (!with_rate || h.is_steady()) && ln_peak(h, distance(k, h)) < negligible {
+                terms &= !(1 << k);
+            }
+        }
+        (ln_scale, terms)
     }
 }
 

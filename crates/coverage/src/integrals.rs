@@ -137,6 +137,9 @@ struct AreaIntegrand<'a, F> {
     site: Vec3,
     density: &'a F,
     ln_scale: f64,
+    /// The density's terms that can change a node's values in this cell
+    /// ([`FrozenDensity::scale_features_and_terms`]).
+    terms: u64,
     /// 1/(cell size in radians): centroid errors are measured relative to the cell.
     inv_size: f64,
     /// First estimate of T/m (unit sphere): the centroid error of a pair (ΔT, Δm) is
@@ -224,7 +227,8 @@ impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
     fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; AREA_K]) {
         for (us, weights) in us.chunks(nodes::CHUNK).zip(weights.chunks(nodes::CHUNK)) {
             let lanes = Lanes::load(us);
-            let (phi, rate) = self.density.sample_lanes(&lanes, self.ln_scale, self.parts.rate);
+            let (phi, rate) =
+                self.density.sample_lanes_of(&lanes, self.ln_scale, self.parts.rate, self.terms);
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &rate);
             nodes::accumulate_area(&chunk, &self.site, self.series_terms, self.parts, acc);
         }
@@ -336,7 +340,7 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
 impl<F: FrozenDensity> nodes::LaneDensity for AreaIntegrand<'_, F> {
     #[inline(always)]
     fn sample(&self, lanes: &Lanes) -> ([f64; nodes::CHUNK], [f64; nodes::CHUNK]) {
-        self.density.sample_lanes(lanes, self.ln_scale, self.parts.rate)
+        self.density.sample_lanes_of(lanes, self.ln_scale, self.parts.rate, self.terms)
     }
 }
 
@@ -377,6 +381,8 @@ struct ArcIntegrand<'a, F> {
     site: Vec3,
     density: &'a F,
     ln_scale: f64,
+    /// As [`AreaIntegrand::terms`].
+    terms: u64,
     features: &'a [DensityFeature],
     /// As [`AreaIntegrand::trust_tol`], for Gauss–Legendre 5 on whole arcs.
     trust_tol: Option<f64>,
@@ -452,7 +458,8 @@ impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
         let (site, terms) = (&self.site, self.series_terms);
         for (us, weights) in us.chunks(nodes::CHUNK).zip(weights.chunks(nodes::CHUNK)) {
             let lanes = Lanes::load(us);
-            let (phi, unused) = self.density.sample_lanes(&lanes, self.ln_scale, false);
+            let (phi, unused) =
+                self.density.sample_lanes_of(&lanes, self.ln_scale, false, self.terms);
             let chunk = nodes::Chunk::weighted(&lanes, &lane_weights(weights), &phi, &unused);
             nodes::accumulate_arc(&chunk, site, terms, self.exact, acc);
         }
@@ -484,7 +491,7 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcRule<'_, '_, F> {
             let node = GL5[i.min(len - 1)];
             place_arc_node(c, (self.mid, self.half), node, (&mut lanes, &mut weights), i);
         }
-        let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+        let (phi, unused) = f.density.sample_lanes_of(&lanes, f.ln_scale, false, f.terms);
         let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
         nodes::accumulate_arc(&chunk, &f.site, f.series_terms, f.exact, self.acc);
     }
@@ -561,7 +568,7 @@ impl<F: FrozenDensity, const N: usize> crate::simd::NodeWork for PackedArcs<'_, 
                 let x_w = rule[node % rule.len()];
                 place_arc_node(c, (0.5, 0.5), x_w, (&mut lanes, &mut weights), i);
             }
-            let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+            let (phi, unused) = f.density.sample_lanes_of(&lanes, f.ln_scale, false, f.terms);
             let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
             let columns = nodes::arc_lanes(&chunk, &f.site, f.series_terms, f.exact);
             // each arc's lanes added in their order, its sums held in registers
@@ -602,7 +609,7 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
     fn run(self) {
         let f = self.integrand;
         let lanes = Lanes::load(self.us);
-        let (phi, unused) = f.density.sample_lanes(&lanes, f.ln_scale, false);
+        let (phi, unused) = f.density.sample_lanes_of(&lanes, f.ln_scale, false, f.terms);
         let kronrod = nodes::Chunk::weighted(&lanes, &lane_weights(self.wk), &phi, &unused);
         let gauss = nodes::Chunk::weighted_where(
             &lanes,
@@ -834,7 +841,8 @@ fn integrate_with<F: FrozenDensity>(
         arc_owners,
         arc_sums,
     } = scratch;
-    let ln_scale = density.scale_and_features(cell, features);
+    let (ln_scale, terms) =
+        density.scale_features_and_terms(cell, what >= Derivatives::Time, features);
     let features = &features[..];
     let size = cell.security_angle().max(1e-12);
     // every point of the cell is within `size` of the site
@@ -843,6 +851,7 @@ fn integrate_with<F: FrozenDensity>(
         site,
         density,
         ln_scale,
+        terms,
         inv_size: 1.0 / size,
         offset: Vec3::zeros(),
         features,
@@ -935,6 +944,7 @@ fn integrate_with<F: FrozenDensity>(
             site,
             density,
             ln_scale,
+            terms,
             features,
             trust_tol: f.trust_tol,
             all_trusted,
@@ -1081,6 +1091,70 @@ mod tests {
         let want = integrate_frozen(&dome, &cells[0], &plain, Derivatives::Full, &cfg);
         let got = integrate_frozen(&dome, &cells[0], &reentrant, Derivatives::Full, &cfg);
         assert_eq!(got, want);
+    }
+
+    /// A hot spot that [`FrozenDensity::scale_features_and_terms`] leaves out of a cell
+    /// (below 2⁻⁵⁵ of the floor there, steady where the rate is needed) changes no bit of
+    /// its integrals: every law's, on a swarm where it is left out of most cells and the
+    /// moving one never is.
+    #[test]
+    fn hot_spots_left_out_of_a_cell_change_no_bit() {
+        /// The same density sampled term by term, every term (the trait's defaults).
+        struct EveryTerm<'a>(&'a crate::density::FrozenField);
+        impl FrozenDensity for EveryTerm<'_> {
+            fn sample(&self, u: &Vec3, ln_scale: f64) -> crate::density::DensitySample {
+                self.0.sample(u, ln_scale)
+            }
+            fn ln_floor(&self) -> f64 {
+                self.0.ln_floor()
+            }
+            fn sample_lanes(
+                &self,
+                lanes: &Lanes,
+                ln_scale: f64,
+                with_rate: bool,
+            ) -> ([f64; crate::density::LANES], [f64; crate::density::LANES]) {
+                self.0.sample_lanes(lanes, ln_scale, with_rate)
+            }
+            fn scale_and_features(
+                &self,
+                cell: &GeodesicCell,
+                features: &mut Vec<DensityFeature>,
+            ) -> f64 {
+                self.0.scale_and_features(cell, features)
+            }
+        }
+        let field = DensityField {
+            floor: 0.2,
+            hotspots: vec![
+                Hotspot {
+                    azimuth_rate: 0.1,
+                    ..Hotspot::fixed(Spherical { polar: 0.6, azimuth: 0.5 }, 3.0, 3.0)
+                },
+                Hotspot::fixed(Spherical { polar: 1.2, azimuth: -2.0 }, 2.0, 2.0),
+                Hotspot::fixed(Spherical { polar: 0.3, azimuth: 2.5 }, 1.0, 4.0),
+            ],
+        };
+        let dome = Hemisphere::new(Vec3::zeros(), 10.0).unwrap();
+        let frozen = field.freeze(dome.radius, 0.5);
+        let cells = spiral_cells(&dome, 600, 1.4 / 600.0);
+        let cfg = QuadratureConfig::default();
+        let mut left_out = [0usize; 3];
+        let mut features = Vec::new();
+        for cell in &cells {
+            let (_, terms) = frozen.scale_features_and_terms(cell, true, &mut features);
+            for (k, n) in left_out.iter_mut().enumerate() {
+                *n += usize::from(terms & (1 << k) == 0);
+            }
+            for what in [Derivatives::None, Derivatives::Time, Derivatives::Full] {
+                let want = integrate_frozen(&dome, cell, &EveryTerm(&frozen), what, &cfg);
+                let got = integrate_frozen(&dome, cell, &frozen, what, &cfg);
+                assert_eq!(got, want, "cell {} ({what:?})", cell.agent());
+            }
+        }
+        // the moving hot spot is always sampled; each steady one is left out of hundreds
+        assert_eq!(left_out[0], 0);
+        assert!(left_out[1] > 200 && left_out[2] > 200, "{left_out:?}");
     }
 
     /// A cell's n − 2 triangles cover it: counter-clockwise, made of its vertices, their
@@ -1288,6 +1362,7 @@ mod tests {
                 site: *cell.site(),
                 density: &density,
                 ln_scale,
+                terms: u64::MAX,
                 inv_size: 1.0,
                 offset: Vec3::zeros(),
                 features: &features,
@@ -1342,6 +1417,7 @@ mod tests {
                     site,
                     density: &density,
                     ln_scale: 0.0,
+                    terms: u64::MAX,
                     features: &[],
                     trust_tol,
                     all_trusted: false,
@@ -1380,6 +1456,7 @@ mod tests {
             site,
             density: &density,
             ln_scale: 0.0,
+            terms: u64::MAX,
             features: &[],
             trust_tol: Some(5e-9),
             all_trusted: true,
@@ -1449,6 +1526,7 @@ mod tests {
             site,
             density: &density,
             ln_scale: 0.0,
+            terms: u64::MAX,
             features: &[],
             trust_tol: None,
             all_trusted: false,
