@@ -185,6 +185,10 @@ pub struct DensityFeature {
     pub center: Vec3,
     pub width: f64,
     pub ln_peak_over_floor: f64,
+    /// The angle from the site of the cell the list was made for to `center`
+    /// (`angle_between(site, center)`), which the a-priori model's bounds over the cell
+    /// start from: measured once, where the list is made.
+    pub site_distance: f64,
 }
 
 /// φ ≡ 1.
@@ -499,8 +503,7 @@ impl FrozenDensity for FrozenField {
         features: &mut Vec<DensityFeature>,
     ) -> (f64, u64) {
         let reach = cell.security_angle();
-        let nearest = |h: &FrozenHotspot| {
-            let d_site = angle_between(cell.site(), &h.center);
+        let nearest = |d_site: f64, h: &FrozenHotspot| {
             let d_low = (d_site - reach).max(0.0);
             if (d_site * d_site - d_low * d_low) * h.inv_sigma2 <= 30.0 {
                 d_low
@@ -509,12 +512,18 @@ impl FrozenDensity for FrozenField {
             }
         };
         // the first few distances are kept (no allocation); the rest are recomputed
-        let mut kept = [0.0; KEPT_DISTANCES];
+        let site_distance = |h: &FrozenHotspot| angle_between(cell.site(), &h.center);
+        let mut kept = [(0.0, 0.0); KEPT_DISTANCES];
         for (d, h) in kept.iter_mut().zip(&self.hotspots) {
-            *d = nearest(h);
+            let d_site = site_distance(h);
+            *d = (d_site, nearest(d_site, h));
         }
-        let distance =
-            |k: usize, h: &FrozenHotspot| kept.get(k).copied().unwrap_or_else(|| nearest(h));
+        let site_distance = |k: usize, h: &FrozenHotspot| {
+            kept.get(k).map_or_else(|| site_distance(h), |&(d_site, _)| d_site)
+        };
+        let distance = |k: usize, h: &FrozenHotspot| {
+            kept.get(k).map_or_else(|| nearest(site_distance(k, h), h), |&(_, d)| d)
+        };
         let ln_peak = |h: &FrozenHotspot, d: f64| h.ln_amplitude - d * d * h.inv_sigma2;
         let ln_scale = self
             .hotspots
@@ -527,11 +536,12 @@ impl FrozenDensity for FrozenField {
                 .iter()
                 .enumerate()
                 .filter(|&(k, h)| ln_peak(h, distance(k, h)) > ln_scale - FEATURE_RANGE)
-                .map(|(_, h)| DensityFeature {
+                .map(|(k, h)| DensityFeature {
                     center: h.center,
                     width: h.inv_sigma2.sqrt().recip(),
                     // ln_floor = −∞ without a floor
                     ln_peak_over_floor: h.ln_amplitude - self.ln_floor,
+                    site_distance: site_distance(k, h),
                 }),
         );
         // −∞ without a floor: nothing is left out

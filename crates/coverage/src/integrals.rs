@@ -870,7 +870,7 @@ fn integrate_with<F: FrozenDensity>(
     let rules = Rules::get();
     // every triangle is in the cell: its midpoint is within `size` of the site
     let bound = |tris: &[[Vec3; 3]]| match f.trust_tol {
-        Some(tol) => Plan::a_priori_cell(features, &site, size, extent_range(tris), tol),
+        Some(tol) => Plan::a_priori_cell(features, size, extent_range(tris), tol),
         None => CellBounds::MayRefine,
     };
     let mut bounds = bound(triangles);
@@ -938,7 +938,7 @@ fn integrate_with<F: FrozenDensity>(
         let arc_budget = cfg.rel_tol * plain.abs().max(1e-300) / cell.arcs().len().max(1) as f64;
         let longest = cell.longest_arc();
         let arc_rule =
-            f.trust_tol.and_then(|tol| Plan::a_priori_arcs(features, &site, size, longest, tol));
+            f.trust_tol.and_then(|tol| Plan::a_priori_arcs(features, size, longest, tol));
         let all_trusted = arc_rule.is_some();
         let g = ArcIntegrand {
             site,
@@ -1244,9 +1244,7 @@ mod tests {
                 let longest = cell.longest_arc();
                 for tol in [5e-9, 5e-7] {
                     cells_seen += 1;
-                    if let Some(rule) =
-                        Plan::a_priori_arcs(&features, cell.site(), size, longest, tol)
-                    {
+                    if let Some(rule) = Plan::a_priori_arcs(&features, size, longest, tol) {
                         arcs_decided += 1;
                         fours += usize::from(rule == TrustedArc::Four);
                         for arc in cell.arcs() {
@@ -1276,13 +1274,7 @@ mod tests {
                                 false,
                             )
                         };
-                        let rule = match Plan::a_priori_cell(
-                            &features,
-                            cell.site(),
-                            bounds.0,
-                            bounds.1,
-                            tol,
-                        ) {
+                        let rule = match Plan::a_priori_cell(&features, bounds.0, bounds.1, tol) {
                             CellBounds::Every(rule) => rule,
                             CellBounds::Mixed => {
                                 // every triangle trusts some rule: none is refined

@@ -68,7 +68,8 @@ impl Plan {
 impl Plan {
     /// The rule that [`Plan::a_priori`] would trust on every one of a cell's triangles,
     /// when bounds of their models decide it without planning each one: every triangle's
-    /// midpoint lies within `reach` of `site` (the security angle R: the triangles are
+    /// midpoint lies within `reach` of the site the features' `site_distance`s are
+    /// measured from (the security angle R: the triangles are
     /// in the cell), and their extents are within `sizes` = (least, largest).
     ///
     /// The model grows with a region's extent and with its midpoint's distance to a
@@ -84,7 +85,6 @@ impl Plan {
     /// be unresolved, or the upper bound trusts no rule.
     pub(crate) fn a_priori_cell(
         features: &[DensityFeature],
-        site: &Vec3,
         reach: f64,
         (least, largest): (f64, f64),
         tol: f64,
@@ -92,7 +92,7 @@ impl Plan {
         let mut upper = Smoothness::of_extent(largest);
         let mut lower = Smoothness::of_extent(least);
         for f in features {
-            let d = crate::geometry::angle_between(site, &f.center);
+            let d = f.site_distance;
             let (nearest, farthest) = ((d - reach).max(0.0), d + reach);
             upper.add_at(f, (farthest, nearest), largest);
             lower.add_at(f, (nearest, farthest), least);
@@ -119,21 +119,20 @@ impl Plan {
 impl Plan {
     /// The Gauss–Legendre rule to trust on every one of a cell's arcs whole (none split),
     /// when a bound of their models decides it without planning each one: every arc's
-    /// midpoint lies within `reach` of `site` (the security angle: the arcs bound the
+    /// midpoint lies within `reach` of the features' site (the security angle: the arcs bound the
     /// cell) and no arc is longer than `longest`. The bound takes the longest arc, the
     /// farthest distance for the slope and the nearest for the share and the resolution
     /// test, as [`Plan::a_priori_cell`]'s upper bound does. Gauss–Legendre 5 is the rule
     /// [`Plan::a_priori`] trusts on each arc; 4 where its own model allows too.
     pub(crate) fn a_priori_arcs(
         features: &[DensityFeature],
-        site: &Vec3,
         reach: f64,
         longest: f64,
         tol: f64,
     ) -> Option<TrustedArc> {
         let mut upper = Smoothness::of_extent(longest);
         for f in features {
-            let d = crate::geometry::angle_between(site, &f.center);
+            let d = f.site_distance;
             upper.add_at(f, (d + reach, (d - reach).max(0.0)), longest);
         }
         if upper.unresolved || !trusted_arc(&upper, tol) {
@@ -434,6 +433,8 @@ mod tests {
                     center: unit(),
                     width: [0.01, 0.05, 0.3, 1.0][(round + k) % 4],
                     ln_peak_over_floor: [f64::INFINITY, 3.0, 0.5][(round / 4 + k) % 3],
+                    // triangles are planned from their own midpoints, not from a site
+                    site_distance: f64::NAN,
                 })
                 .collect();
             let spread = [0.003, 0.03, 0.3, 1.0][round % 4];
@@ -510,8 +511,13 @@ mod tests {
                         let d = (distance_in_widths * width).min(2.4);
                         let dir = TAU * rnd();
                         let center = site * d.cos() + (e1 * dir.cos() + e2 * dir.sin()) * d.sin();
-                        let feature =
-                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
+                        let feature = DensityFeature {
+                            center,
+                            width,
+                            ln_peak_over_floor: -floor.ln(),
+                            // a region is planned from its own midpoint, not a site
+                            site_distance: f64::NAN,
+                        };
                         let f = GaussianMoments {
                             floor,
                             center,
@@ -618,8 +624,13 @@ mod tests {
                             / exact[0];
                         let err =
                             (0..4).map(|c| (gl[c] - exact[c]).abs()).fold(0.0, f64::max) / exact[0];
-                        let feature =
-                            DensityFeature { center, width, ln_peak_over_floor: -floor.ln() };
+                        let feature = DensityFeature {
+                            center,
+                            width,
+                            ln_peak_over_floor: -floor.ln(),
+                            // a region is planned from its own midpoint, not a site
+                            site_distance: f64::NAN,
+                        };
                         let smoothness = Smoothness::of(&[feature], &[a, b], h);
                         let rho = smoothness.ratio;
                         let allowed = TRUST_C_ARC * smoothness.power(3) + 1e-11;
