@@ -41,8 +41,8 @@ use crate::density::{Density, DensityFeature, FrozenDensity, Lanes};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
-    CellBounds, Chord, GL4, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes,
-    Rules, TrustedArc, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
+    Chord, GL4, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
+    TrustedArc, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
     integrate_regions, kronrod_gauss_separately,
 };
 
@@ -869,20 +869,20 @@ fn integrate_with<F: FrozenDensity>(
     cell_triangles(cell, size, ring, triangles);
     let rules = Rules::get();
     // every triangle is in the cell: its midpoint is within `size` of the site
-    let bound = |tris: &[[Vec3; 3]]| match f.trust_tol {
-        Some(tol) => Plan::a_priori_cell(features, size, extent_range(tris), tol),
-        None => CellBounds::MayRefine,
+    let bound = |tris: &[[Vec3; 3]]| {
+        f.trust_tol.and_then(|tol| Plan::a_priori_cell(features, size, extent_range(tris).1, tol))
     };
     let mut bounds = bound(triangles);
-    if bounds == CellBounds::MayRefine && site_fan(cell, size, triangles) {
+    if bounds.is_none() && site_fan(cell, size, triangles) {
         // some of the n − 2 triangles may have to be refined: the site's fan, of narrower
         // triangles, may trust a rule on each, and otherwise refines from narrower ones
         // (a cell wide against the density's scale: the bench's agent, at rel-tol 1e-8,
         // took 5.3 µs over the n − 2 triangles and 4.0 over its fan)
         bounds = bound(triangles);
     }
-    let (acc, triangles) = if let CellBounds::Every(rule) = bounds {
-        // every triangle's own plan is this rule: planning each is skipped
+    let (acc, triangles) = if let Some(rule) = bounds {
+        // every triangle's own plan trusts this rule or a cheaper one: planning each is
+        // skipped
         let lanes = rules.trusted(rule);
         (f.trusted_triangles(triangles, |_| lanes), triangles.len())
     } else {
@@ -1189,21 +1189,21 @@ mod tests {
         assert!(sides.first() <= Some(&4) && sides.last() >= Some(&9), "sides {sides:?}");
     }
 
-    /// Where the cell's bounds name a rule, it is every triangle's own plan (over the
-    /// n − 2 triangles and over the site's fan), where they are mixed every triangle's
-    /// own plan trusts some rule, and where the arcs' bound trusts Gauss–Legendre 5, so
-    /// does every arc's own plan: swarms of 20 (wide cells, as fans), 300 and 3,000 over
-    /// hot spots from sharp to wide, with and without a floor, at two tolerances; and
-    /// every triangle's midpoint is within the reach the bounds were given (the security
-    /// angle). Where they name Dunavant, a triangle's own plan may be Gatermann (both
-    /// trusted). The bounds must also decide (each rule) in one cell of five, or the path
-    /// is dead (here they decide in none to half of the cells, by density).
+    /// Where the cell's bound names a rule, every triangle's own plan (over the n − 2
+    /// triangles and over the site's fan) trusts it or a cheaper one, and where the arcs'
+    /// bound trusts Gauss–Legendre 5, so does every arc's own plan: swarms of 20 (wide
+    /// cells, as fans), 300 and 3,000 over hot spots from sharp to wide, with and without
+    /// a floor, at two tolerances; and every triangle's midpoint is within the reach the
+    /// bounds were given (the security angle). The bounds must also decide (each rule) in
+    /// one cell of five, or the path is dead (here they decide in none to half of the
+    /// cells, by density), and name a costlier rule than some triangle's own somewhere
+    /// (the cells the per-triangle plans had served).
     #[test]
-    fn a_cell_rule_is_every_triangles_own_plan() {
+    fn a_cell_rule_is_trusted_by_every_triangles_own_plan() {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut fans) = (0, 0, 0, 0, 0);
-        let (mut mids, mut highs_over_mids, mut mixed, mut fours) = (0, 0, 0, 0);
+        let (mut mids, mut cheaper, mut fours) = (0, 0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
@@ -1274,18 +1274,9 @@ mod tests {
                                 false,
                             )
                         };
-                        let rule = match Plan::a_priori_cell(&features, bounds.0, bounds.1, tol) {
-                            CellBounds::Every(rule) => rule,
-                            CellBounds::Mixed => {
-                                // every triangle trusts some rule: none is refined
-                                mixed += 1;
-                                for tri in tris {
-                                    let own = own(tri);
-                                    assert!(!own.must_split && own.rule.is_some(), "{own:?}");
-                                }
-                                continue;
-                            }
-                            CellBounds::MayRefine => continue,
+                        let Some(rule) = Plan::a_priori_cell(&features, bounds.0, bounds.1.1, tol)
+                        else {
+                            continue;
                         };
                         decided += 1;
                         match rule {
@@ -1293,23 +1284,21 @@ mod tests {
                             TrustedRule::Mid => mids += 1,
                             TrustedRule::High => highs += 1,
                         }
-                        let mut any_mid = false;
+                        let mut any_cheaper = false;
                         for tri in tris {
+                            // every triangle trusts the cell's rule or a cheaper one
                             let own = own(tri);
-                            // Dunavant is named where some triangles would take Gatermann
-                            let as_own = if rule == TrustedRule::High
-                                && own.rule == Some(TrustedRule::Mid)
-                            {
-                                any_mid = true;
-                                TrustedRule::Mid
-                            } else {
-                                rule
-                            };
-                            let expected =
-                                Plan { must_split: false, rule: Some(as_own), arc: false };
-                            assert_eq!(own, expected, "N = {n}, σ = {sigma}, tol {tol}");
+                            assert!(!own.must_split && !own.arc, "N = {n}, σ = {sigma}: {own:?}");
+                            let own_rule = own.rule.unwrap_or_else(|| {
+                                panic!("N = {n}, σ = {sigma}, tol {tol}: the cell trusts {rule:?}, a triangle none")
+                            });
+                            assert!(
+                                own_rule <= rule,
+                                "N = {n}, σ = {sigma}: {own_rule:?} > {rule:?}"
+                            );
+                            any_cheaper |= own_rule < rule;
                         }
-                        highs_over_mids += usize::from(any_mid);
+                        cheaper += usize::from(any_cheaper);
                     }
                 }
             }
@@ -1318,8 +1307,8 @@ mod tests {
             lows > 0 && mids > 0 && highs > 0 && 5 * decided > cells_seen && fans > 0,
             "{lows} + {mids} + {highs} of {cells_seen}, {fans} fans"
         );
-        assert!(highs_over_mids > 0, "Dunavant is never named over Gatermann");
-        assert!(mixed > 0, "the bounds are never mixed");
+        // the cell's rule is costlier than some of its triangles' own in some cells
+        assert!(cheaper > 0, "no triangle ever trusts a cheaper rule than its cell");
         assert!(
             5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
             "arcs decided in {arcs_decided} of {cells_seen}"

@@ -28,7 +28,7 @@ use crate::geometry::Vec3;
 mod model;
 mod rules;
 
-pub(crate) use model::{CellBounds, PLAN_LANES, Plan, TrustedArc, TrustedRule, geometry_envelope};
+pub(crate) use model::{PLAN_LANES, Plan, TrustedArc, TrustedRule, geometry_envelope};
 use rules::{GK7, GK15, SHORT_ARC};
 pub(crate) use rules::{GL4, GL5};
 pub(crate) use rules::{MAX_NODES, RuleLanes, Rules};

@@ -66,53 +66,38 @@ impl Plan {
 }
 
 impl Plan {
-    /// The rule that [`Plan::a_priori`] would trust on every one of a cell's triangles,
-    /// when bounds of their models decide it without planning each one: every triangle's
-    /// midpoint lies within `reach` of the site the features' `site_distance`s are
-    /// measured from (the security angle R: the triangles are
-    /// in the cell), and their extents are within `sizes` = (least, largest).
+    /// A rule to trust on every one of a cell's triangles, when a bound of their models
+    /// decides it without planning each one: every triangle's midpoint lies within
+    /// `reach` of the site the features' `site_distance`s are measured from (the
+    /// security angle R: the triangles are in the cell), and none is wider than
+    /// `largest` (their largest extent).
     ///
     /// The model grows with a region's extent and with its midpoint's distance to a
     /// feature where the slope is taken, and shrinks with that distance where the
     /// feature's share is. Its upper bound over the triangles takes the largest extent,
     /// the farthest distance for the slope and the nearest for the share and the
-    /// resolution test; its lower bound the other ends. `Every(Low)`: the upper bound
-    /// trusts Radon, so each triangle's own model does. `Every(Mid)` or `Every(High)`: the
-    /// cheapest rule both bounds trust, when it is the same, and `Every(High)` too when
-    /// the lower bound trusts Gatermann: every triangle trusts Dunavant then, though some
-    /// would Gatermann. `Mixed`: the upper bound trusts a rule, so every triangle trusts
-    /// it or a cheaper one, but the bounds do not say which. `MayRefine`: a feature may
-    /// be unresolved, or the upper bound trusts no rule.
+    /// resolution test: the cheapest rule it trusts, every triangle's own model trusts
+    /// too (or a cheaper one), and that rule is used on all of them. Until session 14 the
+    /// cells whose triangles would take different rules (by a lower bound) had each
+    /// triangle planned: on scale-10000's density (31 % of its cells) that cost more than
+    /// the nodes it saved (10,000 agents, one thread: 18.5 → 17.4 ms an evaluation, and
+    /// the centroid errors no larger). `None`: a feature may be unresolved, or the upper
+    /// bound trusts no rule.
     pub(crate) fn a_priori_cell(
         features: &[DensityFeature],
         reach: f64,
-        (least, largest): (f64, f64),
+        largest: f64,
         tol: f64,
-    ) -> CellBounds {
+    ) -> Option<TrustedRule> {
         let mut upper = Smoothness::of_extent(largest);
-        let mut lower = Smoothness::of_extent(least);
         for f in features {
             let d = f.site_distance;
-            let (nearest, farthest) = ((d - reach).max(0.0), d + reach);
-            upper.add_at(f, (farthest, nearest), largest);
-            lower.add_at(f, (nearest, farthest), least);
+            upper.add_at(f, (d + reach, (d - reach).max(0.0)), largest);
         }
         if upper.unresolved {
-            return CellBounds::MayRefine;
+            return None;
         }
-        // each triangle's model lies between the bounds', rule by rule: where both name
-        // the same cheapest rule, so does every triangle
-        let Some(rule) = TrustedRule::for_region(&upper, tol) else {
-            return CellBounds::MayRefine;
-        };
-        match TrustedRule::for_region(&lower, tol) {
-            Some(lower) if lower == rule => CellBounds::Every(rule),
-            // every triangle trusts Dunavant, some Gatermann: planning each to find which
-            // would cost more than the few nodes it could save (12 against 16, and only
-            // where two neighbouring triangles pair up)
-            Some(TrustedRule::Mid) if rule == TrustedRule::High => CellBounds::Every(rule),
-            _ => CellBounds::Mixed,
-        }
+        TrustedRule::for_region(&upper, tol)
     }
 }
 
@@ -162,18 +147,6 @@ impl TrustedArc {
     }
 }
 
-/// What bounds over a cell's triangles say of their plans ([`Plan::a_priori_cell`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum CellBounds {
-    /// Every triangle's plan trusts this rule.
-    Every(TrustedRule),
-    /// Every triangle's plan trusts a rule (the upper bound's, or a cheaper one), not
-    /// all the same: planning each finds which.
-    Mixed,
-    /// Some triangle may have to be refined (or split first near a hot spot).
-    MayRefine,
-}
-
 /// Most triangles planned together ([`Plan::a_priori_triangles`]).
 pub(crate) const PLAN_LANES: usize = 8;
 
@@ -182,7 +155,8 @@ pub(crate) const PLAN_LANES: usize = 8;
 /// ρ, the relative error of the degree-d rule is modelled as C_d ρ^(d+1); the constants
 /// are upper envelopes (×4) of the errors measured on Gaussian hot spots of every width,
 /// distance and region size (`tests::trusted_rules_stay_within_their_error_model`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// In the order of their cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub(crate) enum TrustedRule {
     /// Radon's degree-5 rule, 7 points.
     Low,
