@@ -150,12 +150,15 @@ pub trait FrozenDensity: Sync {
         0.0
     }
 
-    /// [`FrozenDensity::scale_and_features`], and which of the density's terms (its hot
-    /// spots, in order) can change φ, or ∂φ/∂t when `with_rate`, anywhere in the cell:
-    /// bit k for term k, for [`FrozenDensity::sample_lanes_of`]. Every bit by default.
+    /// [`FrozenDensity::scale_and_features`] of a cell of security angle `reach`
+    /// ([`GeodesicCell::security_angle`], which the caller has at hand), and which of the
+    /// density's terms (its hot spots, in order) can change φ, or ∂φ/∂t when `with_rate`,
+    /// anywhere in the cell: bit k for term k, for [`FrozenDensity::sample_lanes_of`].
+    /// Every bit by default.
     fn scale_features_and_terms(
         &self,
         cell: &GeodesicCell,
+        _reach: f64,
         _with_rate: bool,
         features: &mut Vec<DensityFeature>,
     ) -> (f64, u64) {
@@ -488,7 +491,7 @@ impl FrozenDensity for FrozenField {
     /// to the site minus the security angle R — exact enough when that bound is within
     /// e^30 of φ at the site, else the exact distance to the polygon is computed.
     fn scale_and_features(&self, cell: &GeodesicCell, features: &mut Vec<DensityFeature>) -> f64 {
-        self.scale_features_and_terms(cell, true, features).0
+        self.scale_features_and_terms(cell, cell.security_angle(), true, features).0
     }
 
     /// A hot spot is left out where it is below 2⁻⁵⁵ of the floor over the whole cell
@@ -499,10 +502,10 @@ impl FrozenDensity for FrozenField {
     fn scale_features_and_terms(
         &self,
         cell: &GeodesicCell,
+        reach: f64,
         with_rate: bool,
         features: &mut Vec<DensityFeature>,
     ) -> (f64, u64) {
-        let reach = cell.security_angle();
         let nearest = |d_site: f64, h: &FrozenHotspot| {
             let d_low = (d_site - reach).max(0.0);
             if (d_site * d_site - d_low * d_low) * h.inv_sigma2 <= 30.0 {

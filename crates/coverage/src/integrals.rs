@@ -841,10 +841,11 @@ fn integrate_with<F: FrozenDensity>(
         arc_owners,
         arc_sums,
     } = scratch;
+    let reach = cell.security_angle();
     let (ln_scale, terms) =
-        density.scale_features_and_terms(cell, what >= Derivatives::Time, features);
+        density.scale_features_and_terms(cell, reach, what >= Derivatives::Time, features);
     let features = &features[..];
-    let size = cell.security_angle().max(1e-12);
+    let size = reach.max(1e-12);
     // every point of the cell is within `size` of the site
     let sin2_max = size.min(FRAC_PI_2).sin().powi(2);
     let mut f = AreaIntegrand {
@@ -1142,7 +1143,8 @@ mod tests {
         let mut left_out = [0usize; 3];
         let mut features = Vec::new();
         for cell in &cells {
-            let (_, terms) = frozen.scale_features_and_terms(cell, true, &mut features);
+            let (_, terms) =
+                frozen.scale_features_and_terms(cell, cell.security_angle(), true, &mut features);
             for (k, n) in left_out.iter_mut().enumerate() {
                 *n += usize::from(terms & (1 << k) == 0);
             }
