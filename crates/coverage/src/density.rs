@@ -547,10 +547,14 @@ impl FrozenDensity for FrozenField {
                     site_distance: site_distance(k, h),
                 }),
         );
-        // −∞ without a floor: nothing is left out
+        // −∞ without a floor: nothing is left out. Below 90° every point of the cell is
+        // within `reach` of the site (along an edge the angle from the site peaks at an
+        // end), so the distance bound holds at every node; a wider cell (N ≲ 4) keeps
+        // every term.
         let negligible = self.ln_floor - 55.0 * std::f64::consts::LN_2;
         let mut terms = u64::MAX;
-        for (k, h) in self.hotspots.iter().enumerate().take(64) {
+        let can_leave_out = reach < std::f64::consts::FRAC_PI_2;
+        for (k, h) in self.hotspots.iter().enumerate().take(64).filter(|_| can_leave_out) {
             if (!with_rate || h.is_steady()) && ln_peak(h, distance(k, h)) < negligible {
                 terms &= !(1 << k);
             }
