@@ -10,10 +10,10 @@
 //!   within the tolerance: the 7-point degree-5 rule of Radon (1948), else the 12-point
 //!   degree-7 rule of Gatermann (1988), else the 16-point degree-8 rule of Dunavant (1985)
 //!   (`TrustedRule`); Gauss–Legendre 5, or 4 where its own model allows, on arcs
-//!   (`TrustedArc`). A cell's triangles are planned at once
-//!   where bounds of their models over the cell name every triangle's rule
-//!   (`Plan::a_priori_cell`). Two neighbouring triangles under Gatermann's rule share the
-//!   last, half-full chunk of their nodes.
+//!   (`TrustedArc`). Where an upper bound of their models over the cell trusts a rule,
+//!   all of a cell's triangles take it without being planned one by one (each trusts it
+//!   or a cheaper one; `Plan::a_priori_cell`). Two neighbouring triangles under
+//!   Gatermann's rule share the last, half-full chunk of their nodes.
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
 //!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
 //!   share of the tolerance are split in four at the edge midpoints (exactly tiling the
