@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::GeodesicCell;
 use crate::error::{CoverageError, check_positive};
+use crate::fastmath::dot3;
 use crate::geometry::{Spherical, Vec3, angle_between, theta_over_sin_given};
 
 /// Points per [`Lanes`]: two AVX2 vectors of f64.
@@ -580,12 +581,15 @@ fn hotspot_lanes<const RATE: bool>(
     let (x, y, z) = (&lanes.x, &lanes.y, &lanes.z);
     let (c, d) = (h.center, h.center_rate);
     for i in 0..LANES {
-        let (cx, cy, cz) =
-            (y[i] * c.z - z[i] * c.y, z[i] * c.x - x[i] * c.z, x[i] * c.y - y[i] * c.x);
-        let sin = (cx * cx + cy * cy + cz * cz).sqrt();
-        let cos = x[i] * c.x + y[i] * c.y + z[i] * c.z;
+        let (cx, cy, cz) = (
+            y[i].mul_add(c.z, -(z[i] * c.y)),
+            z[i].mul_add(c.x, -(x[i] * c.z)),
+            x[i].mul_add(c.y, -(y[i] * c.x)),
+        );
+        let sin = dot3((cx, cy, cz), (cx, cy, cz)).sqrt();
+        let cos = dot3((x[i], y[i], z[i]), (c.x, c.y, c.z));
         let theta = crate::fastmath::angle_of_norm(sin, cos);
-        let e = crate::fastmath::exp(shift - theta * theta * h.inv_sigma2);
+        let e = crate::fastmath::exp_fused((theta * theta).mul_add(-h.inv_sigma2, shift));
         values[i] += e;
         if RATE {
             // ∂φ_k/∂t = φ_k (2 (r²/σ²) (θ/sinθ) ⟨u, du_c/dt⟩ + Ȧ/A)

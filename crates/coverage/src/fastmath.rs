@@ -6,6 +6,13 @@
 //! instructions. These are Cephes' (S. Moshier) `atan` — reduction to |x| ≤ 0.66 and a
 //! (4, 5) rational — and `exp` — e^x = 2^k e^r, |r| ≤ ln2/2, and a (2, 3) Padé form —
 //! both within 2 ulp of the library (tested below).
+//!
+//! The node loops take the fused forms (`FUSED`: each a·b + c of the polynomials one
+//! fused multiply-add, [`f64::mul_add`]). They run compiled for AVX2 and FMA
+//! ([`crate::simd`]), where that is one instruction; the baseline build, which has no
+//! FMA, calls a function for each and gets the same bits (an FMA is exactly rounded).
+//! Code outside the node loops ([`angle_of`], [`exp`]) takes the plain forms, which
+//! compile to plain arithmetic on every target.
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
@@ -26,10 +33,23 @@ const Q: [f64; 5] = [
 /// π/2 − fl(π/2), restored after the reduction.
 const MOREBITS: f64 = 6.123_233_995_736_766e-17;
 
+/// a·b + c, as one fused multiply-add when `FUSED`.
+#[inline(always)]
+fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FUSED { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// x·x' + (y·y' + z·z') with two fused multiply-adds: the order that every node loop
+/// and its scalar reference share, so that both give the same bits.
+#[inline(always)]
+pub(crate) fn dot3((ax, ay, az): (f64, f64, f64), (bx, by, bz): (f64, f64, f64)) -> f64 {
+    ax.mul_add(bx, ay.mul_add(by, az * bz))
+}
+
 /// atan(num/den) for 0 ≤ num ≤ den (both reductions computed and one selected: no branch, so
 /// loops over nodes vectorize).
 #[inline(always)]
-fn atan_ratio(num: f64, den: f64) -> f64 {
+fn atan_ratio<const FUSED: bool>(num: f64, den: f64) -> f64 {
     let reduce = num > 0.66 * den;
     let base = if reduce { FRAC_PI_4 } else { 0.0 };
     let extra = if reduce { 0.5 * MOREBITS } else { 0.0 };
@@ -38,8 +58,9 @@ fn atan_ratio(num: f64, den: f64) -> f64 {
     let (num, den) = if reduce { (num - den, num + den) } else { (num, den) };
     let x = num / den;
     let z = x * x;
-    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
-    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
+    let m = madd::<FUSED>;
+    let p = m(m(m(m(P[0], z, P[1]), z, P[2]), z, P[3]), z, P[4]);
+    let q = m(m(m(m(z + Q[0], z, Q[1]), z, Q[2]), z, Q[3]), z, Q[4]);
     base + (x * (z * p / q) + x + extra)
 }
 
@@ -52,19 +73,24 @@ pub fn angle_of(sin: f64, cos: f64) -> f64 {
     if sin == 0.0 && cos == 0.0 {
         return if cos.is_sign_negative() { PI } else { 0.0 };
     }
-    angle_of_norm(sin, cos)
+    angle_of_norm_with::<false>(sin, cos)
 }
 
 /// [`angle_of`] for finite `sin` ≥ 0 (a norm) and `cos`, not both zero, without a
-/// branch (selects only), for the vectorized node loops. NaN in, NaN out.
+/// branch (selects only), for the vectorized node loops (fused). NaN in, NaN out.
 #[inline(always)]
 pub fn angle_of_norm(sin: f64, cos: f64) -> f64 {
+    angle_of_norm_with::<true>(sin, cos)
+}
+
+#[inline(always)]
+fn angle_of_norm_with<const FUSED: bool>(sin: f64, cos: f64) -> f64 {
     let a = cos.abs();
     let swap = sin > a;
     let (num, den) = if swap { (a, sin) } else { (sin, a) };
     // not `max`, which would turn a NaN into MIN_POSITIVE
     let den = if den < f64::MIN_POSITIVE { f64::MIN_POSITIVE } else { den };
-    let t = atan_ratio(num, den);
+    let t = atan_ratio::<FUSED>(num, den);
     if swap {
         if cos >= 0.0 { FRAC_PI_2 - t } else { FRAC_PI_2 + t }
     } else if cos > 0.0 {
@@ -85,16 +111,29 @@ const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
 /// No branch (the range is clamped and the ends selected), so node loops vectorize.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
+    exp_with::<false>(x)
+}
+
+/// [`exp`] for the node loops (fused).
+#[inline(always)]
+pub fn exp_fused(x: f64) -> f64 {
+    exp_with::<true>(x)
+}
+
+#[inline(always)]
+fn exp_with<const FUSED: bool>(x: f64) -> f64 {
+    let m = madd::<FUSED>;
     // round to nearest by the 1.5·2⁵² trick (`f64::round` is a libm call on baseline
     // x86-64); the integer k then sits in the low bits of `shifted`
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
     let clamped = x.clamp(-708.0, 709.0); // NaN stays NaN
-    let shifted = std::f64::consts::LOG2_E * clamped + SHIFTER;
+    let shifted = m(std::f64::consts::LOG2_E, clamped, SHIFTER);
     let k = shifted - SHIFTER;
-    let r = clamped - k * LN2_HI - k * LN2_LO;
+    // k·LN2_HI is exact: fused or not, the first step rounds alike
+    let r = m(-k, LN2_LO, m(-k, LN2_HI, clamped));
     let rr = r * r;
-    let p = r * ((EXP_P[0] * rr + EXP_P[1]) * rr + EXP_P[2]);
-    let q = ((EXP_Q[0] * rr + EXP_Q[1]) * rr + EXP_Q[2]) * rr + EXP_Q[3];
+    let p = r * m(m(EXP_P[0], rr, EXP_P[1]), rr, EXP_P[2]);
+    let q = m(m(m(EXP_Q[0], rr, EXP_Q[1]), rr, EXP_Q[2]), rr, EXP_Q[3]);
     let e = 1.0 + 2.0 * (p / (q - p));
     // 2^k for k in [−1022, 1023]: k + 1023 into the exponent field, by integer arithmetic
     let k_bits = shifted.to_bits().wrapping_sub(SHIFTER.to_bits());
@@ -126,6 +165,9 @@ mod tests {
             let (s, c) = theta.sin_cos();
             let (s, c) = (s * scale, c * scale);
             worst = worst.max(ulps(angle_of(s, c), s.atan2(c)));
+            if s > 0.0 {
+                worst = worst.max(ulps(angle_of_norm(s, c), s.atan2(c)));
+            }
         }
         assert!(worst <= 2.0, "{worst} ulp");
         for (s, c) in [(0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (1.0, 1.0), (1.0, -1.0), (0.0, 0.0)] {
@@ -142,6 +184,7 @@ mod tests {
             let t = rnd();
             let x = if t < 0.5 { 1400.0 * t - 700.0 } else { 4.0 * t - 3.0 };
             worst = worst.max(ulps(exp(x), x.exp()));
+            worst = worst.max(ulps(exp_fused(x), x.exp()));
         }
         assert!(worst <= 2.0, "{worst} ulp");
         assert_eq!(exp(0.0), 1.0);

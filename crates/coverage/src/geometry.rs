@@ -228,9 +228,9 @@ impl Kernel {
         let mut dk_dx = 0.0;
         let terms = terms.min(ASIN_SERIES.len());
         for (n, c) in ASIN_SERIES[..terms].iter().enumerate().rev() {
-            k = k * x + c;
+            k = f64::mul_add(k, x, *c);
             if n > 0 {
-                dk_dx = dk_dx * x + c * n as f64;
+                dk_dx = f64::mul_add(dk_dx, x, c * n as f64);
             }
         }
         let theta = sin * k;

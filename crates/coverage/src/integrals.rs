@@ -507,9 +507,10 @@ fn place_arc_node(
     (lanes, weights): (&mut Lanes, &mut [f64; nodes::CHUNK]),
     i: usize,
 ) {
-    let s = mid + half * x;
-    let (px, py, pz) = (c.a.x + c.step.x * s, c.a.y + c.step.y * s, c.a.z + c.step.z * s);
-    let inv = (px * px + py * py + pz * pz).sqrt().recip();
+    let s = half.mul_add(x, mid);
+    let (px, py, pz) =
+        (c.step.x.mul_add(s, c.a.x), c.step.y.mul_add(s, c.a.y), c.step.z.mul_add(s, c.a.z));
+    let inv = crate::fastmath::dot3((px, py, pz), (px, py, pz)).sqrt().recip();
     let inside = i < lanes.len;
     lanes.x[i] = if inside { px * inv } else { 0.0 };
     lanes.y[i] = if inside { py * inv } else { 0.0 };
@@ -881,11 +882,11 @@ fn integrate_with<F: FrozenDensity>(
         // took 5.3 µs over the n − 2 triangles and 4.0 over its fan)
         bounds = bound(triangles);
     }
-    let (acc, triangles) = if let Some(rule) = bounds {
-        // every triangle's own plan trusts this rule or a cheaper one: planning each is
-        // skipped
-        let lanes = rules.trusted(rule);
-        (f.trusted_triangles(triangles, |_| lanes), triangles.len())
+    let (acc, triangles) = if let Some(cell_rules) = bounds {
+        // every triangle's own plan trusts its rule here or a cheaper one: planning each
+        // is skipped
+        let rule = |k: usize| rules.trusted(cell_rules.for_triangle(&triangles[k]));
+        (f.trusted_triangles(triangles, rule), triangles.len())
     } else {
         let trusted = |(_, plan): &(f64, Plan)| {
             let forced = cfg.max_depth > 0 && plan.must_split;
@@ -1205,7 +1206,7 @@ mod tests {
         let dome = Hemisphere::new(Vec3::zeros(), 100.0).unwrap();
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let (mut cells_seen, mut decided, mut lows, mut highs, mut fans) = (0, 0, 0, 0, 0);
-        let (mut mids, mut cheaper, mut fours) = (0, 0, 0);
+        let (mut mids, mut cheaper, mut fours, mut narrower) = (0, 0, 0, 0);
         let mut arcs_decided = 0;
         for (n, sigma, floor) in [
             (20, 30.0, 0.2),
@@ -1276,31 +1277,36 @@ mod tests {
                                 false,
                             )
                         };
-                        let Some(rule) = Plan::a_priori_cell(&features, bounds.0, bounds.1.1, tol)
+                        let Some(rules) = Plan::a_priori_cell(&features, bounds.0, bounds.1.1, tol)
                         else {
                             continue;
                         };
                         decided += 1;
-                        match rule {
+                        match rules.widest {
                             TrustedRule::Low => lows += 1,
                             TrustedRule::Mid => mids += 1,
                             TrustedRule::High => highs += 1,
                         }
-                        let mut any_cheaper = false;
+                        let (mut any_cheaper, mut any_narrower) = (false, false);
                         for tri in tris {
-                            // every triangle trusts the cell's rule or a cheaper one
+                            // every triangle trusts the rule it is given or a cheaper one,
+                            // and that rule is the widest triangle's or a cheaper one
+                            let rule = rules.for_triangle(tri);
+                            assert!(rule <= rules.widest, "{rule:?} > {:?}", rules.widest);
                             let own = own(tri);
                             assert!(!own.must_split && !own.arc, "N = {n}, σ = {sigma}: {own:?}");
                             let own_rule = own.rule.unwrap_or_else(|| {
-                                panic!("N = {n}, σ = {sigma}, tol {tol}: the cell trusts {rule:?}, a triangle none")
+                                panic!("N = {n}, σ = {sigma}, tol {tol}: the cell gives {rule:?}, a triangle trusts none")
                             });
                             assert!(
                                 own_rule <= rule,
                                 "N = {n}, σ = {sigma}: {own_rule:?} > {rule:?}"
                             );
                             any_cheaper |= own_rule < rule;
+                            any_narrower |= rule < rules.widest;
                         }
                         cheaper += usize::from(any_cheaper);
+                        narrower += usize::from(any_narrower);
                     }
                 }
             }
@@ -1309,8 +1315,11 @@ mod tests {
             lows > 0 && mids > 0 && highs > 0 && 5 * decided > cells_seen && fans > 0,
             "{lows} + {mids} + {highs} of {cells_seen}, {fans} fans"
         );
-        // the cell's rule is costlier than some of its triangles' own in some cells
-        assert!(cheaper > 0, "no triangle ever trusts a cheaper rule than its cell");
+        // the rule given is costlier than some triangles' own in some cells (the cells
+        // the per-triangle plans had served), and cheaper than the widest triangle's
+        // in some
+        assert!(cheaper > 0, "no triangle ever trusts a cheaper rule than it is given");
+        assert!(narrower > 0, "no triangle is ever given a cheaper rule than the widest's");
         assert!(
             5 * arcs_decided > cells_seen && arcs_decided < cells_seen,
             "arcs decided in {arcs_decided} of {cells_seen}"

@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::density::Lanes;
+use crate::fastmath::dot3;
 use crate::geometry::{Kernel, Vec3, kernel_dk_given, theta_over_sin_given};
 use crate::quadrature::{MAX_NODES, RuleLanes};
 
@@ -225,23 +226,24 @@ impl Chunk {
         let mut out = Kernels::default();
         let mut x2 = [0.0; CHUNK];
         for i in 0..CHUNK {
-            let s = self.x[i] * site.x + self.y[i] * site.y + self.z[i] * site.z;
+            let s = dot3((self.x[i], self.y[i], self.z[i]), (site.x, site.y, site.z));
             out.s[i] = s;
-            out.vx[i] = self.x[i] - site.x * s;
-            out.vy[i] = self.y[i] - site.y * s;
-            out.vz[i] = self.z[i] - site.z * s;
-            x2[i] = out.vx[i] * out.vx[i] + out.vy[i] * out.vy[i] + out.vz[i] * out.vz[i];
+            out.vx[i] = (-site.x).mul_add(s, self.x[i]);
+            out.vy[i] = (-site.y).mul_add(s, self.y[i]);
+            out.vz[i] = (-site.z).mul_add(s, self.z[i]);
+            let v = (out.vx[i], out.vy[i], out.vz[i]);
+            x2[i] = dot3(v, v);
         }
-        let mut dk_dx = [0.0; CHUNK];
+        let mut dk_dx = [0.0f64; CHUNK];
         let coeffs = Kernel::series_coefficients(terms);
         for (n, &c) in coeffs.iter().enumerate().rev() {
             for i in 0..CHUNK {
-                out.k[i] = out.k[i] * x2[i] + c;
+                out.k[i] = out.k[i].mul_add(x2[i], c);
             }
             if DK && n > 0 {
                 let cn = c * n as f64;
                 for i in 0..CHUNK {
-                    dk_dx[i] = dk_dx[i] * x2[i] + cn;
+                    dk_dx[i] = dk_dx[i].mul_add(x2[i], cn);
                 }
             }
         }
@@ -283,10 +285,10 @@ fn place_node(
 ) {
     let k = k.min(MAX_NODES - 1);
     let (l0, l1, l2) = (rule.l0[k], rule.l1[k], rule.l2[k]);
-    let x = a.x * l0 + b.x * l1 + t.x * l2;
-    let y = a.y * l0 + b.y * l1 + t.y * l2;
-    let z = a.z * l0 + b.z * l1 + t.z * l2;
-    let inv = (x * x + y * y + z * z).sqrt().recip();
+    let x = dot3((a.x, b.x, t.x), (l0, l1, l2));
+    let y = dot3((a.y, b.y, t.y), (l0, l1, l2));
+    let z = dot3((a.z, b.z, t.z), (l0, l1, l2));
+    let inv = dot3((x, y, z), (x, y, z)).sqrt().recip();
     (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
     weights[i] = rule.w[k] * half_det * inv * inv * inv;
 }
@@ -694,8 +696,16 @@ mod tests {
             let kern = chunk.kernels::<true>(&site, 15, true);
             for i in 0..CHUNK {
                 let u = Vec3::new(chunk.x[i], chunk.y[i], chunk.z[i]);
-                let s = u.dot(&site);
-                let reference = Kernel::with_terms(s, (u - site * s).norm(), 15);
+                // the lanes' arithmetic for s and v, whose cancellation near the site
+                // would otherwise dominate
+                let s = dot3((u.x, u.y, u.z), (site.x, site.y, site.z));
+                let v = Vec3::new(
+                    (-site.x).mul_add(s, u.x),
+                    (-site.y).mul_add(s, u.y),
+                    (-site.z).mul_add(s, u.z),
+                );
+                let reference =
+                    Kernel::with_terms(s, dot3((v.x, v.y, v.z), (v.x, v.y, v.z)).sqrt(), 15);
                 for (a, b) in [
                     (kern.theta[i], reference.theta),
                     (kern.k[i], reference.k),

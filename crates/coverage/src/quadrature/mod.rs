@@ -208,7 +208,7 @@ fn extent(points: &[Vec3]) -> f64 {
 
 /// The square of the largest distance between any two of `points` (√ is monotone and
 /// correctly rounded: its root is the largest of the distances).
-fn longest_chord2(points: &[Vec3]) -> f64 {
+pub(crate) fn longest_chord2(points: &[Vec3]) -> f64 {
     let mut chord2: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
         for b in &points[i + 1..] {
@@ -525,9 +525,11 @@ impl Chord {
     /// The unit vector at s = mid + half·x and its arc-length element dα/dx.
     #[inline]
     pub(crate) fn node(&self, mid: f64, half: f64, x: f64) -> (Vec3, f64) {
-        let p = self.a + self.step * (mid + half * x);
+        let s = half.mul_add(x, mid);
+        let (a, step) = (self.a, self.step);
+        let p = Vec3::new(step.x.mul_add(s, a.x), step.y.mul_add(s, a.y), step.z.mul_add(s, a.z));
         // one division per node: the reciprocal of the norm, then products
-        let inv = p.norm_squared().sqrt().recip();
+        let inv = crate::fastmath::dot3((p.x, p.y, p.z), (p.x, p.y, p.z)).sqrt().recip();
         (p * inv, half * self.rate * (inv * inv))
     }
 }

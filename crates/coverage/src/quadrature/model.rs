@@ -83,12 +83,17 @@ impl Plan {
     /// the nodes it saved (10,000 agents, one thread: 18.5 → 17.4 ms an evaluation, and
     /// the centroid errors no larger). `None`: a feature may be unresolved, or the upper
     /// bound trusts no rule.
+    ///
+    /// A narrower triangle of the same cell is bounded by the same rates and shares over
+    /// its own, smaller extent: the bound's ρ scaled down, and its model by the rule's
+    /// power of that ratio. So the cheaper rules are trusted below an extent each (see
+    /// [`CellRules`]), without a model per triangle.
     pub(crate) fn a_priori_cell(
         features: &[DensityFeature],
         reach: f64,
         largest: f64,
         tol: f64,
-    ) -> Option<TrustedRule> {
+    ) -> Option<CellRules> {
         let mut upper = Smoothness::of_extent(largest);
         for f in features {
             let d = f.site_distance;
@@ -97,7 +102,51 @@ impl Plan {
         if upper.unresolved {
             return None;
         }
-        TrustedRule::for_region(&upper, tol)
+        let widest = TrustedRule::for_region(&upper, tol)?;
+        // a rule's model C ρⁿ, with ρ ∝ extent, meets `tol` on extents e with
+        // eⁿ ≤ (tol / model) largestⁿ (a hair less: rounding must not trust a rule past
+        // its own model); −1 where the rule is not cheaper than `widest`
+        let limit = [TrustedRule::Low, TrustedRule::Mid].map(|rule| {
+            if rule < widest {
+                let n = MODEL_EXPONENTS[rule as usize];
+                tol / rule.model(&upper) * largest.powi(n) * (1.0 - 1e-9)
+            } else {
+                -1.0
+            }
+        });
+        Some(CellRules { widest, limit })
+    }
+}
+
+/// The rules a cell's triangles trust by [`Plan::a_priori_cell`]: the widest triangle's
+/// (trusted on every one), and each cheaper rule on the triangles narrow enough for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CellRules {
+    /// The rule of the widest triangle.
+    pub widest: TrustedRule,
+    /// The largest eⁿ (extent e, the rule's exponent n) on which Radon's rule, and
+    /// Gatermann's, are trusted (−1 where that rule is not cheaper than `widest`).
+    limit: [f64; 2],
+}
+
+impl CellRules {
+    /// The rule trusted on `tri`, one of the cell's triangles.
+    #[inline]
+    pub(crate) fn for_triangle(&self, tri: &[Vec3; 3]) -> TrustedRule {
+        if self.widest == TrustedRule::Low {
+            return TrustedRule::Low;
+        }
+        // the extent e = 2 asin(c/2) of the longest chord c, bounded without the
+        // arcsine: asin y ≤ y/√(1 − y²), so e² ≤ c²/(1 − c²/4)
+        let chord2 = super::longest_chord2(tri);
+        let e2 = chord2 / (1.0 - 0.25 * chord2).max(f64::MIN_POSITIVE);
+        if e2.powi(MODEL_EXPONENTS[0] / 2) <= self.limit[0] {
+            TrustedRule::Low
+        } else if e2.powi(MODEL_EXPONENTS[1] / 2) <= self.limit[1] {
+            TrustedRule::Mid
+        } else {
+            self.widest
+        }
     }
 }
 

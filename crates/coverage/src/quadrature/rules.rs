@@ -2,6 +2,7 @@
 //! on triangles (as structure-of-arrays lanes), Gauss–Kronrod 3/7 and 7/15 and
 //! Gauss–Legendre 5 on arcs.
 
+use crate::fastmath::dot3;
 use crate::geometry::Vec3;
 
 use super::half_det;
@@ -158,8 +159,13 @@ impl RuleLanes {
         let mut us = [Vec3::zeros(); MAX_NODES];
         let mut weights = [0.0; MAX_NODES];
         for k in 0..self.len {
-            let x = tri[0] * self.l0[k] + tri[1] * self.l1[k] + tri[2] * self.l2[k];
-            let inv = x.norm_squared().sqrt().recip();
+            let l = (self.l0[k], self.l1[k], self.l2[k]);
+            let x = Vec3::new(
+                dot3((tri[0].x, tri[1].x, tri[2].x), l),
+                dot3((tri[0].y, tri[1].y, tri[2].y), l),
+                dot3((tri[0].z, tri[1].z, tri[2].z), l),
+            );
+            let inv = dot3((x.x, x.y, x.z), (x.x, x.y, x.z)).sqrt().recip();
             us[k] = x * inv;
             weights[k] = self.w[k] * half_det * inv * inv * inv;
         }
