@@ -312,18 +312,16 @@ impl SwarmEvaluation {
     }
 
     /// What [`Self::tangential_velocities`] needs beyond each agent's own cell: nothing
-    /// (Lloyd, TVD-D0, and TVD-D1, whose row i of w + (∂C/∂P) w takes the tracking
-    /// terms w_j of its neighbours alone: each is computed where it is used, from the
-    /// neighbour's integrals, which saves a parallel pass and its vector), or the whole
-    /// answer (TVD-Dn, TVD-C).
+    /// (Lloyd), every agent's tracking term w (TVD-D0, and TVD-D1, whose row i of
+    /// w + (∂C/∂P) w is then agent i's alone), or the whole answer (TVD-Dn, TVD-C).
     fn tangential(&self, law: Law, kappa: f64) -> Result<Tangential, CoverageError> {
         let n = self.integrals.len();
         let w = || par_map(n, |i| tracking_term(&self.integrals[i], kappa));
         Ok(match law {
             Law::Lloyd => Tangential::Lloyd(kappa),
-            Law::TvdD0 => Tangential::D0(kappa),
-            Law::TvdD1 => Tangential::D1 { kappa, tangent: false },
-            Law::TvdD1Tangent => Tangential::D1 { kappa, tangent: true },
+            Law::TvdD0 => Tangential::Given(w()),
+            Law::TvdD1 => Tangential::D1 { w: w(), tangent: false },
+            Law::TvdD1Tangent => Tangential::D1 { w: w(), tangent: true },
             Law::TvdDn { hops } => {
                 let w = w();
                 let mut term = w.clone();
@@ -435,13 +433,11 @@ impl SwarmEvaluation {
 enum Tangential {
     /// κ (c_i − p_i).
     Lloyd(f64),
-    /// The tracking term w_i = κ (c_i − p_i) + ∂c_i/∂t, with this κ.
-    D0(f64),
     /// Every agent's, computed whole.
     Given(Vec<Vec3>),
-    /// w_i + ((∂C/∂P) w)_i from the tracking terms w (with this κ) of the agent and of
-    /// its neighbours, projected on the tangent plane when `tangent`.
-    D1 { kappa: f64, tangent: bool },
+    /// w_i + ((∂C/∂P) w)_i from every agent's tracking term w, projected on the
+    /// tangent plane when `tangent`.
+    D1 { w: Vec<Vec3>, tangent: bool },
 }
 
 impl Tangential {
@@ -450,17 +446,9 @@ impl Tangential {
         let c = &eval.integrals[i];
         match self {
             Tangential::Lloyd(kappa) => c.centroid_offset() * *kappa,
-            Tangential::D0(kappa) => tracking_term(c, *kappa),
             Tangential::Given(u) => u[i],
-            Tangential::D1 { kappa, tangent } => {
-                let w = |j: usize| tracking_term(&eval.integrals[j], *kappa);
-                let w_i = w(i);
-                // the arithmetic of `jacobian_row_times`, then w_i added
-                let mut row = c.dc_dp_self * w_i;
-                for (j, block) in &c.dc_dp_neighbours {
-                    row += block * w(*j as usize);
-                }
-                let d1 = w_i + row;
+            Tangential::D1 { w, tangent } => {
+                let d1 = w[i] + eval.jacobian_row_times(i, w);
                 if *tangent { tangent_part(&c.normal, &d1) } else { d1 }
             }
         }
