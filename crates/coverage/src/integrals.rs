@@ -42,8 +42,8 @@ use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
 use crate::nodes;
 use crate::quadrature::{
     Chord, GL4, GL5, Integrand, Plan, QuadratureConfig, Refinement, Region, RuleLanes, Rules,
-    TrustedArc, TrustedRule, extent_range, geometry_envelope, half_det, integrate_arc,
-    integrate_regions, kronrod_gauss_separately,
+    TrustedArc, TrustedRule, angle_of_chord, geometry_envelope, half_det, integrate_arc,
+    integrate_regions, kronrod_gauss_separately, longest_chord2,
 };
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
@@ -756,6 +756,8 @@ struct CellScratch {
     ring: Vec<u32>,
     /// Each triangle's extent and a-priori plan.
     plans: Vec<(f64, Plan)>,
+    /// Each triangle's longest chord² (of the unit sphere).
+    chords2: Vec<f64>,
     regions: Vec<Region<AREA_K>>,
     refinement: Refinement,
     /// A cell's neighbour arcs under Gauss–Legendre 5, with their neighbour's index
@@ -836,6 +838,7 @@ fn integrate_with<F: FrozenDensity>(
         triangles,
         ring,
         plans,
+        chords2,
         regions,
         refinement,
         arcs,
@@ -871,21 +874,25 @@ fn integrate_with<F: FrozenDensity>(
     cell_triangles(cell, size, ring, triangles);
     let rules = Rules::get();
     // every triangle is in the cell: its midpoint is within `size` of the site
-    let bound = |tris: &[[Vec3; 3]]| {
-        f.trust_tol.and_then(|tol| Plan::a_priori_cell(features, size, extent_range(tris).1, tol))
+    // each triangle's longest chord², once: the bound takes the largest, the rules each
+    let bound = |tris: &[[Vec3; 3]], chords2: &mut Vec<f64>| {
+        chords2.clear();
+        chords2.extend(tris.iter().map(|tri| longest_chord2(tri)));
+        let largest = angle_of_chord(chords2.iter().fold(0.0, |m: f64, &c| m.max(c)).sqrt());
+        f.trust_tol.and_then(|tol| Plan::a_priori_cell(features, size, largest, tol))
     };
-    let mut bounds = bound(triangles);
+    let mut bounds = bound(triangles, chords2);
     if bounds.is_none() && site_fan(cell, size, triangles) {
         // some of the n − 2 triangles may have to be refined: the site's fan, of narrower
         // triangles, may trust a rule on each, and otherwise refines from narrower ones
         // (a cell wide against the density's scale: the bench's agent, at rel-tol 1e-8,
         // took 5.3 µs over the n − 2 triangles and 4.0 over its fan)
-        bounds = bound(triangles);
+        bounds = bound(triangles, chords2);
     }
     let (acc, triangles) = if let Some(cell_rules) = bounds {
         // every triangle's own plan trusts its rule here or a cheaper one: planning each
         // is skipped
-        let rule = |k: usize| rules.trusted(cell_rules.for_triangle(&triangles[k]));
+        let rule = |k: usize| rules.trusted(cell_rules.for_chord2(chords2[k]));
         (f.trusted_triangles(triangles, rule), triangles.len())
     } else {
         let trusted = |(_, plan): &(f64, Plan)| {
@@ -1026,6 +1033,7 @@ mod tests {
     use super::*;
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::Spherical;
+    use crate::quadrature::extent_range;
     use std::f64::consts::TAU;
 
     /// The arc integrand with the default `accumulate_kronrod_gauss`: the Gauss nodes

@@ -27,17 +27,36 @@ fn sum_chunk(a: &[f64; CHUNK]) -> f64 {
     (b[0] + b[2]) + (b[1] + b[3])
 }
 
+/// Every column's value at one lane, as the product of two factors (`Factors::of` for a
+/// value that is no product): [`pair_sums`] adds one lane's product to the other's in
+/// one fused multiply-add.
+pub(crate) struct Factors<const K: usize>(pub [f64; K], pub [f64; K]);
+
+impl<const K: usize> Factors<K> {
+    /// Plain values (each times 1, which the fused add does exactly).
+    #[cfg(test)]
+    pub fn of(values: [f64; K]) -> Self {
+        Factors(values, [1.0; K])
+    }
+
+    /// Each column's product.
+    #[inline(always)]
+    fn products(&self) -> [f64; K] {
+        std::array::from_fn(|c| self.0[c] * self.1[c])
+    }
+}
+
 /// The first level of `sum_chunk`'s tree (the tests' reference) for every column of a
-/// chunk, lane j + lane j + 4, from the columns' values at each lane (`lane(i)`):
-/// computed two lanes at a time, so that no chunk-sized table of values is built (and
-/// zeroed) first.
+/// chunk, lane j + lane j + 4, from the columns' factors at each lane (`lane(i)`), the
+/// low lane's product fused into the sum with the high lane's: computed two lanes at a
+/// time, so that no chunk-sized table of values is built (and zeroed) first.
 #[inline(always)]
-fn pair_sums<const K: usize, L: Fn(usize) -> [f64; K]>(lane: L) -> [[f64; CHUNK / 2]; K] {
+fn pair_sums<const K: usize, L: Fn(usize) -> Factors<K>>(lane: L) -> [[f64; CHUNK / 2]; K] {
     let mut pairs = [[0.0; CHUNK / 2]; K];
     for j in 0..CHUNK / 2 {
-        let (low, high) = (lane(j), lane(j + CHUNK / 2));
+        let (Factors(la, lb), Factors(ha, hb)) = (lane(j), lane(j + CHUNK / 2));
         for c in 0..K {
-            pairs[c][j] = low[c] + high[c];
+            pairs[c][j] = la[c].mul_add(lb[c], ha[c] * hb[c]);
         }
     }
     pairs
@@ -56,12 +75,12 @@ fn add_pair_sums<const K: usize>(pairs: &[[f64; CHUNK / 2]; K], used: usize, acc
 /// ([`LaneSums`], a pass over trusted triangles, which needs only the total).
 pub(crate) trait ColumnSink<const K: usize> {
     /// Adds the first `used` columns of the values at each lane, `lane(i)`.
-    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize);
+    fn add_lanes<L: Fn(usize) -> Factors<K>>(&mut self, lane: L, used: usize);
 }
 
 impl<const K: usize> ColumnSink<K> for [f64; K] {
     #[inline(always)]
-    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize) {
+    fn add_lanes<L: Fn(usize) -> Factors<K>>(&mut self, lane: L, used: usize) {
         add_pair_sums(&pair_sums(lane), used, self);
     }
 }
@@ -89,7 +108,7 @@ impl<const K: usize> LaneSums<K> {
 
 impl<const K: usize> ColumnSink<K> for LaneSums<K> {
     #[inline(always)]
-    fn add_lanes<L: Fn(usize) -> [f64; K]>(&mut self, lane: L, used: usize) {
+    fn add_lanes<L: Fn(usize) -> Factors<K>>(&mut self, lane: L, used: usize) {
         let pairs = pair_sums(lane);
         for (sum, pair) in self.0.iter_mut().zip(&pairs).take(used) {
             for j in 0..CHUNK / 2 {
@@ -357,26 +376,18 @@ fn area_columns<const JACOBIAN: bool, S: ColumnSink<AREA_K>>(
         let theta = kern.theta[i];
         let h = s * k;
         let (kphi, krate) = (k * phi, k * rate);
-        let mut v = [0.0; AREA_K];
-        v[..10].copy_from_slice(&[
-            phi,
-            h * phi,
-            kphi * vx,
-            kphi * vy,
-            kphi * vz,
-            theta * theta * phi,
-            krate * vx,
-            krate * vy,
-            krate * vz,
-            h * rate,
-        ]);
+        let (mut a, mut b) = ([0.0; AREA_K], [0.0; AREA_K]);
+        a[..10].copy_from_slice(&[phi, h, kphi, kphi, kphi, theta * theta, krate, krate, krate, h]);
+        b[..10].copy_from_slice(&[1.0, phi, vx, vy, vz, phi, vx, vy, vz, rate]);
         if JACOBIAN {
             let dk = kern.dk[i];
             let dkphi = dk * phi;
             let dhphi = (k + s * dk) * phi;
-            v[10..].copy_from_slice(&outer_and_scaled(dkphi, dhphi, (vx, vy, vz)));
+            let Factors(oa, ob) = outer_and_scaled(dkphi, dhphi, (vx, vy, vz));
+            a[10..].copy_from_slice(&oa);
+            b[10..].copy_from_slice(&ob);
         }
-        v
+        Factors(a, b)
     };
     acc.add_lanes(lane, used);
 }
@@ -434,38 +445,35 @@ pub(crate) fn arc_lanes(
     let kern = chunk.kernels::<false>(site, terms, exact);
     let mut out = [[0.0; CHUNK]; ARC_K];
     for i in 0..CHUNK {
-        for (column, v) in out.iter_mut().zip(arc_lane(chunk, &kern, i)) {
+        for (column, v) in out.iter_mut().zip(arc_lane(chunk, &kern, i).products()) {
             column[i] = v;
         }
     }
     out
 }
 
-/// Lane `i`'s columns of [`accumulate_arc`].
+/// Lane `i`'s columns of [`accumulate_arc`], as factors.
 #[inline(always)]
-fn arc_lane(chunk: &Chunk, kern: &Kernels, i: usize) -> [f64; ARC_K] {
+fn arc_lane(chunk: &Chunk, kern: &Kernels, i: usize) -> Factors<ARC_K> {
     let v = (kern.vx[i], kern.vy[i], kern.vz[i]);
     let kphi = kern.k[i] * chunk.phi[i];
     let hphi = kern.s[i] * kern.k[i] * chunk.phi[i];
-    let [a0, a1, a2, a3, a4, a5, b0, b1, b2] = outer_and_scaled(kphi, hphi, v);
-    [a0, a1, a2, a3, a4, a5, b0, b1, b2, hphi * kern.s[i]]
+    let Factors([a0, a1, a2, a3, a4, a5, b0, b1, b2], [c0, c1, c2, c3, c4, c5, d0, d1, d2]) =
+        outer_and_scaled(kphi, hphi, v);
+    Factors(
+        [a0, a1, a2, a3, a4, a5, b0, b1, b2, hphi],
+        [c0, c1, c2, c3, c4, c5, d0, d1, d2, kern.s[i]],
+    )
 }
 
-/// a vvᵀ (its 6 upper entries, row by row) and b v: the shape of the Jacobian's columns
-/// on triangles (k'φ, h'φ) and on arcs (kφ, hφ).
+/// a vvᵀ (its 6 upper entries, row by row) and b v, as factors: the shape of the
+/// Jacobian's columns on triangles (k'φ, h'φ) and on arcs (kφ, hφ).
 #[inline(always)]
-fn outer_and_scaled(a: f64, b: f64, (vx, vy, vz): (f64, f64, f64)) -> [f64; 9] {
-    [
-        a * (vx * vx),
-        a * (vx * vy),
-        a * (vx * vz),
-        a * (vy * vy),
-        a * (vy * vz),
-        a * (vz * vz),
-        b * vx,
-        b * vy,
-        b * vz,
-    ]
+fn outer_and_scaled(a: f64, b: f64, (vx, vy, vz): (f64, f64, f64)) -> Factors<9> {
+    Factors(
+        [a, a, a, a, a, a, b, b, b],
+        [vx * vx, vx * vy, vx * vz, vy * vy, vy * vz, vz * vz, vx, vy, vz],
+    )
 }
 
 #[cfg(test)]
@@ -523,7 +531,7 @@ mod tests {
             let cols: [[f64; CHUNK]; 5] = std::array::from_fn(|_| {
                 std::array::from_fn(|_| (rnd() - 0.5) * 10f64.powf(16.0 * rnd() - 8.0))
             });
-            let lane = |i: usize| std::array::from_fn::<f64, 5, _>(|c| cols[c][i]);
+            let lane = |i: usize| Factors::of(std::array::from_fn::<f64, 5, _>(|c| cols[c][i]));
             let start = std::array::from_fn::<f64, 5, _>(|c| cols[c][0] * 0.3);
             let (mut paired, mut summed) = (start, start);
             add_pair_sums(&pair_sums(lane), 4, &mut paired);
@@ -549,7 +557,7 @@ mod tests {
                 .collect();
             let mut sums = LaneSums::<5>::default();
             for chunk in &cols {
-                sums.add_lanes(|i| std::array::from_fn(|c| chunk[c][i]), 4);
+                sums.add_lanes(|i| Factors::of(std::array::from_fn(|c| chunk[c][i])), 4);
             }
             let mut expected = [0.0; 5];
             for (c, e) in expected.iter_mut().enumerate().take(4) {

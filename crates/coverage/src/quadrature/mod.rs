@@ -219,11 +219,12 @@ pub(crate) fn longest_chord2(points: &[Vec3]) -> f64 {
 }
 
 /// The angle of a chord of the unit sphere.
-fn angle_of_chord(chord: f64) -> f64 {
+pub(crate) fn angle_of_chord(chord: f64) -> f64 {
     2.0 * (0.5 * chord).min(1.0).asin()
 }
 
 /// The least and the largest [`extent`] of `tris` (two arcsines, not one per triangle).
+#[cfg(test)]
 pub(crate) fn extent_range(tris: &[[Vec3; 3]]) -> (f64, f64) {
     let (mut least, mut largest) = (f64::INFINITY, 0.0f64);
     for tri in tris {

@@ -131,14 +131,20 @@ pub(crate) struct CellRules {
 
 impl CellRules {
     /// The rule trusted on `tri`, one of the cell's triangles.
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn for_triangle(&self, tri: &[Vec3; 3]) -> TrustedRule {
+        self.for_chord2(super::longest_chord2(tri))
+    }
+
+    /// The rule trusted on one of the cell's triangles, whose longest chord (of the unit
+    /// sphere) is √`chord2`.
+    #[inline]
+    pub(crate) fn for_chord2(&self, chord2: f64) -> TrustedRule {
         if self.widest == TrustedRule::Low {
             return TrustedRule::Low;
         }
         // the extent e = 2 asin(c/2) of the longest chord c, bounded without the
         // arcsine: asin y ≤ y/√(1 − y²), so e² ≤ c²/(1 − c²/4)
-        let chord2 = super::longest_chord2(tri);
         let e2 = chord2 / (1.0 - 0.25 * chord2).max(f64::MIN_POSITIVE);
         if e2.powi(MODEL_EXPONENTS[0] / 2) <= self.limit[0] {
             TrustedRule::Low
