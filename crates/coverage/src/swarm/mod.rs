@@ -448,12 +448,23 @@ impl Tangential {
             Tangential::Lloyd(kappa) => c.centroid_offset() * *kappa,
             Tangential::Given(u) => u[i],
             Tangential::D1 { w, tangent } => {
+                // the Jacobian blocks of an agent a few ahead: each agent's are an
+                // allocation of their own, which the hardware's prefetchers cannot follow
+                if let Some(ahead) = eval.integrals.get(i + BLOCKS_AHEAD) {
+                    crate::simd::prefetch_lines(&ahead.dc_dp_neighbours, 8);
+                }
                 let d1 = w[i] + eval.jacobian_row_times(i, w);
                 if *tangent { tangent_part(&c.normal, &d1) } else { d1 }
             }
         }
     }
 }
+
+/// How many agents ahead TVD-D1's velocities ask the cache for the Jacobian blocks
+/// (right after an evaluation, the velocities of 10,000 agents took 0.50–0.96 ms instead
+/// of 0.79–1.15 on two threads, faster in 15 of 16 alternating runs; 8 ahead was no
+/// better).
+const BLOCKS_AHEAD: usize = 4;
 
 /// Largest swarm whose centralized system is solved directly when BiCGSTAB fails
 /// (3N unknowns: 900 × 900, ~0.2 s of LU and 13 MB here).
