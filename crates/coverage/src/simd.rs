@@ -6,11 +6,12 @@
 //! x86-64 target only has SSE2 (two lanes); when the CPU has AVX2 (four lanes) and FMA
 //! the same code, compiled a second time with those features enabled, is run instead.
 //! Rust never contracts a·b + c into an FMA on its own: the loops ask for one where they
-//! want it ([`f64::mul_add`]: their polynomials, dot products and node placement; a
-//! scalar-step count of the hottest loop fell by a fifth, and a D1 evaluation of 10,000
+//! want it ([`f64::mul_add`]: their polynomials, dot products and node placement; the
+//! hottest loop's arithmetic instructions fell by a fifth, and a D1 evaluation of 10,000
 //! cells by ~4 %). An FMA is exactly rounded wherever it is computed (one instruction
-//! here, a function on the baseline) and the sums have a fixed order, so both versions
-//! give the same bits.
+//! here, a function on the baseline, which is slow there but rare: every x86-64 CPU since
+//! 2013 has AVX2 and FMA, and aarch64 has FMA in its base) and the sums have a fixed
+//! order, so both versions give the same bits.
 
 /// A piece of node work to compile twice. `run` must be `#[inline(always)]`, so that it
 /// (and everything it inlines) is compiled inside [`vectorized`]'s AVX2 function.
