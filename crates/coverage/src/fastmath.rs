@@ -9,7 +9,7 @@
 //!
 //! The node loops take the fused forms (`FUSED`: each a·b + c of the polynomials one
 //! fused multiply-add, [`f64::mul_add`]). They run compiled for AVX2 and FMA
-//! ([`crate::simd`]), where that is one instruction; the baseline build, which has no
+//! (`crate::simd`), where that is one instruction; the baseline build, which has no
 //! FMA, calls a function for each and gets the same bits (an FMA is exactly rounded).
 //! Code outside the node loops ([`angle_of`], [`exp`]) takes the plain forms, which
 //! compile to plain arithmetic on every target.
