@@ -46,6 +46,13 @@ pub(crate) fn dot3((ax, ay, az): (f64, f64, f64), (bx, by, bz): (f64, f64, f64))
     ax.mul_add(bx, ay.mul_add(by, az * bz))
 }
 
+/// 1/‖v‖ by [`dot3`], one square root and one division: how every node placement (in
+/// lanes and in its scalar reference) projects a point onto the sphere.
+#[inline(always)]
+pub(crate) fn inv_norm(v: (f64, f64, f64)) -> f64 {
+    dot3(v, v).sqrt().recip()
+}
+
 /// atan(num/den) for 0 ≤ num ≤ den (both reductions computed and one selected: no branch, so
 /// loops over nodes vectorize).
 #[inline(always)]

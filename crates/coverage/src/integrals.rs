@@ -510,7 +510,7 @@ fn place_arc_node(
     let s = half.mul_add(x, mid);
     let (px, py, pz) =
         (c.step.x.mul_add(s, c.a.x), c.step.y.mul_add(s, c.a.y), c.step.z.mul_add(s, c.a.z));
-    let inv = crate::fastmath::dot3((px, py, pz), (px, py, pz)).sqrt().recip();
+    let inv = crate::fastmath::inv_norm((px, py, pz));
     let inside = i < lanes.len;
     lanes.x[i] = if inside { px * inv } else { 0.0 };
     lanes.y[i] = if inside { py * inv } else { 0.0 };

@@ -13,7 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::density::Lanes;
-use crate::fastmath::dot3;
+use crate::fastmath::{dot3, inv_norm};
 use crate::geometry::{Kernel, Vec3, kernel_dk_given, theta_over_sin_given};
 use crate::quadrature::{MAX_NODES, RuleLanes};
 
@@ -307,7 +307,7 @@ fn place_node(
     let x = dot3((a.x, b.x, t.x), (l0, l1, l2));
     let y = dot3((a.y, b.y, t.y), (l0, l1, l2));
     let z = dot3((a.z, b.z, t.z), (l0, l1, l2));
-    let inv = dot3((x, y, z), (x, y, z)).sqrt().recip();
+    let inv = inv_norm((x, y, z));
     (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
     weights[i] = rule.w[k] * half_det * inv * inv * inv;
 }

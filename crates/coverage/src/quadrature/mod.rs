@@ -530,7 +530,7 @@ impl Chord {
         let (a, step) = (self.a, self.step);
         let p = Vec3::new(step.x.mul_add(s, a.x), step.y.mul_add(s, a.y), step.z.mul_add(s, a.z));
         // one division per node: the reciprocal of the norm, then products
-        let inv = crate::fastmath::dot3((p.x, p.y, p.z), (p.x, p.y, p.z)).sqrt().recip();
+        let inv = crate::fastmath::inv_norm((p.x, p.y, p.z));
         (p * inv, half * self.rate * (inv * inv))
     }
 }

@@ -2,7 +2,7 @@
 //! on triangles (as structure-of-arrays lanes), Gauss–Kronrod 3/7 and 7/15 and
 //! Gauss–Legendre 5 on arcs.
 
-use crate::fastmath::dot3;
+use crate::fastmath::{dot3, inv_norm};
 use crate::geometry::Vec3;
 
 use super::half_det;
@@ -165,7 +165,7 @@ impl RuleLanes {
                 dot3((tri[0].y, tri[1].y, tri[2].y), l),
                 dot3((tri[0].z, tri[1].z, tri[2].z), l),
             );
-            let inv = dot3((x.x, x.y, x.z), (x.x, x.y, x.z)).sqrt().recip();
+            let inv = inv_norm((x.x, x.y, x.z));
             us[k] = x * inv;
             weights[k] = self.w[k] * half_det * inv * inv * inv;
         }

@@ -450,6 +450,7 @@ impl Tangential {
             Tangential::D1 { w, tangent } => {
                 // the Jacobian blocks of an agent a few ahead: each agent's are an
                 // allocation of their own, which the hardware's prefetchers cannot follow
+                // (8 lines: the usual 6 blocks of 80 bytes)
                 if let Some(ahead) = eval.integrals.get(i + BLOCKS_AHEAD) {
                     crate::simd::prefetch_lines(&ahead.dc_dp_neighbours, 8);
                 }
