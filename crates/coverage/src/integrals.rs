@@ -133,6 +133,7 @@ const K2: usize = 10;
 const B: usize = 16;
 use crate::nodes::{ARC_K, AREA_K};
 
+#[derive(Clone, Copy)]
 struct AreaIntegrand<'a, F> {
     site: Vec3,
     density: &'a F,
@@ -250,6 +251,17 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
+        if self.integrand.parts.exact {
+            return self.sum();
+        }
+        let plain = self.integrand.without_closed_forms();
+        TriangleRule { integrand: &plain, ..self }.sum();
+    }
+}
+
+impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> TriangleRule<'_, F, S> {
+    #[inline(always)]
+    fn sum(self) {
         let (rule, tri) = (self.rule, self.tri);
         let chunks = rule.len.div_ceil(nodes::CHUNK);
         self.integrand.triangle_in_lanes(rule, (tri, half_det(tri)), chunks, self.acc);
@@ -271,6 +283,17 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
+        if self.integrand.parts.exact {
+            return self.sum();
+        }
+        let plain = self.integrand.without_closed_forms();
+        TrianglePairRule { integrand: &plain, ..self }.sum();
+    }
+}
+
+impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> TrianglePairRule<'_, F, S> {
+    #[inline(always)]
+    fn sum(self) {
         let (f, rule) = (self.integrand, self.rule);
         let [a, b] = self.tris.map(|tri| (tri, half_det(tri)));
         let full = rule.len / nodes::CHUNK;
@@ -282,6 +305,15 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
 }
 
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
+    /// This integrand with `parts.exact` false, as a constant: a node loop called on it
+    /// in the branch where `exact` is false has no code for the kernels' closed forms,
+    /// which only cells over 17.5° need. With that code, unused, inside them, the
+    /// loops were a fifth longer and took 3 % more time.
+    #[inline(always)]
+    fn without_closed_forms(&self) -> Self {
+        AreaIntegrand { parts: nodes::AreaParts { exact: false, ..self.parts }, ..*self }
+    }
+
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
     /// the Jacobian the sums are kept per lane pair over all the chunks
     /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
@@ -377,6 +409,7 @@ fn lane_weights(weights: &[f64]) -> [f64; nodes::CHUNK] {
     out
 }
 
+#[derive(Clone, Copy)]
 struct ArcIntegrand<'a, F> {
     site: Vec3,
     density: &'a F,
@@ -552,6 +585,19 @@ impl<F: FrozenDensity, const N: usize> crate::simd::NodeWork for PackedArcs<'_, 
     type Output = ();
     #[inline(always)]
     fn run(self) {
+        if self.integrand.exact {
+            return self.sum();
+        }
+        let plain = ArcIntegrand { exact: false, ..*self.integrand };
+        PackedArcs { integrand: &plain, ..self }.sum();
+    }
+}
+
+impl<F: FrozenDensity, const N: usize> PackedArcs<'_, '_, F, N> {
+    /// [`crate::simd::NodeWork::run`]'s work, which `run` compiles with `exact` a
+    /// constant (see [`AreaIntegrand::without_closed_forms`]).
+    #[inline(always)]
+    fn sum(self) {
         let (f, rule) = (self.integrand, self.rule);
         let total = self.chords.len() * rule.len();
         for from in (0..total).step_by(nodes::CHUNK) {

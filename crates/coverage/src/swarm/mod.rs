@@ -246,7 +246,7 @@ impl SwarmEvaluator {
                 // the hardware's prefetchers cannot follow (~6 % of a step at N = 10,000)
                 let ahead = |cell: &GeodesicCell, slot: &CellIntegrals| {
                     cell.prefetch();
-                    crate::simd::prefetch(slot.dc_dp_neighbours.as_ptr());
+                    crate::simd::prefetch_lines(&slot.dc_dp_neighbours, 8);
                 };
                 let built = par_update(
                     cells,
