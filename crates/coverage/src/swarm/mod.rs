@@ -69,7 +69,7 @@ const MOST_RUNS_PER_JOB: usize = 4;
 
 /// `f(i, a_i, b_i, c_i)` for every i, in parallel with the `parallel` feature, in runs of
 /// up to [`MOST_RUN`] consecutive indices (at least 64 runs), with `ahead(a_{i+1},
-/// c_{i+1})` called before each `f(i, …)` (so that the next element's memory can be
+/// b_{i+1}, c_{i+1})` called before each `f(i, …)` (so that the next element's memory can be
 /// asked for early); the error of the lowest i, if any (as a sequential loop would
 /// report).
 fn par_update<A, B, C, P, F>(
@@ -83,14 +83,16 @@ where
     A: Send,
     B: Send,
     C: Send,
-    P: Fn(&A, &C) + Sync + Send,
+    P: Fn(&A, &B, &C) + Sync + Send,
     F: Fn(usize, &mut A, &mut B, &mut C) -> Result<(), CoverageError> + Sync + Send,
 {
     let run_len = (a.len() / 64).clamp(1, MOST_RUN);
     let run = |first: usize, a: &mut [A], b: &mut [B], c: &mut [C]| {
         for k in 0..a.len() {
-            if let (Some(next_a), Some(next_c)) = (a.get(k + 1), c.get(k + 1)) {
-                ahead(next_a, next_c);
+            if let (Some(next_a), Some(next_b), Some(next_c)) =
+                (a.get(k + 1), b.get(k + 1), c.get(k + 1))
+            {
+                ahead(next_a, next_b, next_c);
             }
             f(first + k, &mut a[k], &mut b[k], &mut c[k])?;
         }
@@ -150,7 +152,10 @@ impl SwarmEvaluator {
     ) -> Result<(), CoverageError> {
         let sites = self.prepare(dome, positions, cells)?;
         let mut none = vec![(); cells.len()]; // no third list (zero-sized: no allocation)
-        let ahead = |cell: &GeodesicCell, _: &()| cell.prefetch();
+        let ahead = |cell: &GeodesicCell, memory: &CellMemory, _: &()| {
+            cell.prefetch();
+            memory.prefetch();
+        };
         let built = par_update(cells, &mut self.memory, &mut none, ahead, |i, cell, memory, ()| {
             sites.rebuild(i, cell, memory)
         });
@@ -244,8 +249,9 @@ impl SwarmEvaluator {
             dome.validate().and_then(|()| self.prepare(dome, positions, cells)).and_then(|sites| {
                 // the next cell's lists and Jacobian blocks: each its own allocation, which
                 // the hardware's prefetchers cannot follow (~6 % of a step at N = 10,000)
-                let ahead = |cell: &GeodesicCell, slot: &CellIntegrals| {
+                let ahead = |cell: &GeodesicCell, memory: &CellMemory, slot: &CellIntegrals| {
                     cell.prefetch();
+                    memory.prefetch();
                     crate::simd::prefetch_lines(&slot.dc_dp_neighbours, 8);
                 };
                 let built = par_update(
