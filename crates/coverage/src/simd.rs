@@ -64,3 +64,12 @@ pub(crate) fn prefetch_lines<T>(items: &Vec<T>, lines: usize) {
         prefetch(base.wrapping_add(64 * line));
     }
 }
+
+/// [`prefetch`] of every 64-byte line of `value` itself (not what it points to).
+#[inline(always)]
+pub(crate) fn prefetch_value<T>(value: &T) {
+    let base = (value as *const T).cast::<u8>();
+    for line in 0..std::mem::size_of::<T>().div_ceil(64) {
+        prefetch(base.wrapping_add(64 * line));
+    }
+}

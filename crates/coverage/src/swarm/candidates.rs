@@ -85,16 +85,6 @@ impl CellMemory {
         (self.reach - moved) * (1.0 - 1e-12) - 1e-15 - 8.0 * f64::EPSILON * drift
     }
 
-    /// Asks the cache for this memory (its kept sites, read first when the cell is
-    /// rebuilt): 10,000 cells' memories are ~1.8 MB, past this core's cache.
-    #[inline(always)]
-    pub(super) fn prefetch(&self) {
-        let base = (self as *const Self).cast::<u8>();
-        for line in 0..std::mem::size_of::<Self>().div_ceil(64) {
-            crate::simd::prefetch(base.wrapping_add(64 * line));
-        }
-    }
-
     /// Whether the last build asked the grid (rather than the kept sites).
     pub(super) fn queried(&self) -> bool {
         self.queried
