@@ -478,8 +478,9 @@ impl FrozenDensity for FrozenField {
                 continue;
             }
             let shift = h.ln_amplitude - ln_scale;
-            // a hot spot that neither moves nor pulses adds exactly 0 to ∂φ/∂t
-            if with_rate && !h.is_steady() {
+            // a hot spot that neither moves nor pulses adds exactly 0 to ∂φ/∂t: its terms
+            // are 0 (not sampled separately, so that the node loops hold one variant)
+            if with_rate {
                 hotspot_lanes::<true>(h, shift, lanes, &mut values, &mut rates);
             } else {
                 hotspot_lanes::<false>(h, shift, lanes, &mut values, &mut rates);

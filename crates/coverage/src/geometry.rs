@@ -156,7 +156,8 @@ pub fn theta_over_sin(theta: f64) -> f64 {
 pub(crate) fn theta_over_sin_given(theta: f64, sin: f64) -> f64 {
     let t2 = theta * theta;
     let series = 1.0 + t2 * (1.0 / 6.0 + t2 * (7.0 / 360.0));
-    if theta < 1e-3 { series } else { theta / sin.max(f64::MIN_POSITIVE) }
+    // finite at the antipode (sin = 0), where ∂φ/∂t's factor θ/sinθ meets ⟨u, du_c/dt⟩ = 0
+    if theta < 1e-3 { series } else { theta / sin.max(1e-300) }
 }
 
 /// dk/ds = −(sinθ − θ cosθ)/sin³θ of [`Kernel`] from θ, sinθ, cosθ, by its series below

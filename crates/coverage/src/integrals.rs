@@ -251,11 +251,7 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        if self.integrand.parts.exact {
-            return self.sum();
-        }
-        let plain = self.integrand.without_closed_forms();
-        TriangleRule { integrand: &plain, ..self }.sum();
+        with_constant_parts!(self, TriangleRule)
     }
 }
 
@@ -283,11 +279,7 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> crate::simd::NodeWork
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        if self.integrand.parts.exact {
-            return self.sum();
-        }
-        let plain = self.integrand.without_closed_forms();
-        TrianglePairRule { integrand: &plain, ..self }.sum();
+        with_constant_parts!(self, TrianglePairRule)
     }
 }
 
@@ -304,16 +296,35 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> TrianglePairRule<'_, F, S> 
     }
 }
 
-impl<F: FrozenDensity> AreaIntegrand<'_, F> {
-    /// This integrand with `parts.exact` false, as a constant: a node loop called on it
-    /// in the branch where `exact` is false has no code for the kernels' closed forms,
-    /// which only cells over 17.5° need. With that code, unused, inside them, the
-    /// loops were a fifth longer and took 3 % more time.
-    #[inline(always)]
-    fn without_closed_forms(&self) -> Self {
-        AreaIntegrand { parts: nodes::AreaParts { exact: false, ..self.parts }, ..*self }
-    }
+/// `$node_work.sum()` (a [`crate::simd::NodeWork`] over an [`AreaIntegrand`]) with the
+/// integrand's `parts` constants, for each combination the laws take on cells under
+/// 17.5° (Lloyd's, TVD-D0's and the D1 family's, without the kernels' closed forms):
+/// each branch is then compiled without the code of the others, and the node loops of
+/// one law hold only their own. The closed forms alone, unused in those loops, had made
+/// them a fifth longer and 3.7 % slower (a 10,000-cell D1 evaluation on one thread);
+/// the rate's and the Jacobian's variants another 1.8 %.
+macro_rules! with_constant_parts {
+    ($node_work:ident, $ty:ident) => {{
+        use nodes::AreaParts;
+        let parts = $node_work.integrand.parts;
+        let constant = |parts: AreaParts| AreaIntegrand { parts, ..*$node_work.integrand };
+        const LLOYD: AreaParts = AreaParts { rate: false, jacobian: false, exact: false };
+        const D0: AreaParts = AreaParts { rate: true, jacobian: false, exact: false };
+        const D1: AreaParts = AreaParts { rate: true, jacobian: true, exact: false };
+        if parts == D1 {
+            $ty { integrand: &constant(D1), ..$node_work }.sum()
+        } else if parts == D0 {
+            $ty { integrand: &constant(D0), ..$node_work }.sum()
+        } else if parts == LLOYD {
+            $ty { integrand: &constant(LLOYD), ..$node_work }.sum()
+        } else {
+            $node_work.sum()
+        }
+    }};
+}
+use with_constant_parts;
 
+impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
     /// the Jacobian the sums are kept per lane pair over all the chunks
     /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
@@ -595,7 +606,7 @@ impl<F: FrozenDensity, const N: usize> crate::simd::NodeWork for PackedArcs<'_, 
 
 impl<F: FrozenDensity, const N: usize> PackedArcs<'_, '_, F, N> {
     /// [`crate::simd::NodeWork::run`]'s work, which `run` compiles with `exact` a
-    /// constant (see [`AreaIntegrand::without_closed_forms`]).
+    /// constant (see [`with_constant_parts`]).
     #[inline(always)]
     fn sum(self) {
         let (f, rule) = (self.integrand, self.rule);
