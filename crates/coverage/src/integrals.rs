@@ -620,11 +620,23 @@ impl<F: FrozenDensity, const N: usize> PackedArcs<'_, '_, F, N> {
                 len,
             };
             let mut weights = [0.0; nodes::CHUNK];
-            for i in 0..nodes::CHUNK {
-                let node = (from + i).min(total - 1);
-                let c = &self.chords[node / rule.len()];
-                let x_w = rule[node % rule.len()];
-                place_arc_node(c, (0.5, 0.5), x_w, (&mut lanes, &mut weights), i);
+            if N == nodes::CHUNK / 2 {
+                // two whole arcs a chunk, each its half's (lanes past the end repeat the
+                // last arc, and weigh nothing): one arc's values a half, not one a lane
+                let last = self.chords.len() - 1;
+                let first = &self.chords[from / N];
+                let second = &self.chords[(from / N + 1).min(last)];
+                for i in 0..nodes::CHUNK {
+                    let c = if i < N { first } else { second };
+                    place_arc_node(c, (0.5, 0.5), rule[i % N], (&mut lanes, &mut weights), i);
+                }
+            } else {
+                for i in 0..nodes::CHUNK {
+                    let node = (from + i).min(total - 1);
+                    let c = &self.chords[node / rule.len()];
+                    let x_w = rule[node % rule.len()];
+                    place_arc_node(c, (0.5, 0.5), x_w, (&mut lanes, &mut weights), i);
+                }
             }
             let (phi, unused) = f.density.sample_lanes_of(&lanes, f.ln_scale, false, f.terms);
             let chunk = nodes::Chunk::weighted(&lanes, &weights, &phi, &unused);
