@@ -302,7 +302,8 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> TrianglePairRule<'_, F, S> 
 /// each branch is then compiled without the code of the others, and the node loops of
 /// one law hold only their own. The closed forms alone, unused in those loops, had made
 /// them a fifth longer and 3.7 % slower (a 10,000-cell D1 evaluation on one thread);
-/// the rate's and the Jacobian's variants another 1.8 %.
+/// the other laws' columns, with a second density variant (steady hot spots, now
+/// sampled by the rate's), another 0.6–1.8 %.
 macro_rules! with_constant_parts {
     ($node_work:ident, $ty:ident) => {{
         use nodes::AreaParts;
