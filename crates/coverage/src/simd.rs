@@ -59,17 +59,19 @@ pub(crate) fn prefetch<T>(ptr: *const T) {
 #[inline(always)]
 pub(crate) fn prefetch_lines<T>(items: &Vec<T>, lines: usize) {
     let bytes = items.capacity() * std::mem::size_of::<T>();
-    let base = items.as_ptr().cast::<u8>();
-    for line in 0..lines.min(bytes.div_ceil(64)) {
-        prefetch(base.wrapping_add(64 * line));
-    }
+    prefetch_bytes(items.as_ptr().cast(), bytes.min(64 * lines));
 }
 
 /// [`prefetch`] of every 64-byte line of `value` itself (not what it points to).
 #[inline(always)]
 pub(crate) fn prefetch_value<T>(value: &T) {
-    let base = (value as *const T).cast::<u8>();
-    for line in 0..std::mem::size_of::<T>().div_ceil(64) {
+    prefetch_bytes((value as *const T).cast(), std::mem::size_of::<T>());
+}
+
+/// [`prefetch`] of the lines that hold `bytes` bytes from `base`.
+#[inline(always)]
+fn prefetch_bytes(base: *const u8, bytes: usize) {
+    for line in 0..bytes.div_ceil(64) {
         prefetch(base.wrapping_add(64 * line));
     }
 }
