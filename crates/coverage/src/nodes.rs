@@ -205,8 +205,9 @@ impl Chunk {
         let len = rule.len.saturating_sub(from).min(CHUNK);
         let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len };
         let mut weights = [0.0; CHUNK];
+        let nodes = RuleSpan::<CHUNK>::at(rule, from);
         for i in 0..CHUNK {
-            place_node(rule, from + i, tri, half_det, &mut lanes, &mut weights, i);
+            place_node(nodes.node(i), tri, half_det, &mut lanes, &mut weights, i);
         }
         let (phi, rate) = phi_of.sample(&lanes);
         Chunk::weighted(&lanes, &weights, &phi, &rate)
@@ -227,10 +228,11 @@ impl Chunk {
         debug_assert!(from + CHUNK / 2 <= rule.len);
         let mut lanes = Lanes { x: [0.0; CHUNK], y: [0.0; CHUNK], z: [0.0; CHUNK], len: CHUNK };
         let mut weights = [0.0; CHUNK];
+        let nodes = RuleSpan::<{ CHUNK / 2 }>::at(rule, from);
         for i in 0..CHUNK / 2 {
-            place_node(rule, from + i, first.0, first.1, &mut lanes, &mut weights, i);
+            place_node(nodes.node(i), first.0, first.1, &mut lanes, &mut weights, i);
             let j = i + CHUNK / 2;
-            place_node(rule, from + i, second.0, second.1, &mut lanes, &mut weights, j);
+            place_node(nodes.node(i), second.0, second.1, &mut lanes, &mut weights, j);
         }
         let (phi, rate) = phi_of.sample(&lanes);
         Chunk::weighted(&lanes, &weights, &phi, &rate)
@@ -290,26 +292,53 @@ impl Chunk {
     }
 }
 
-/// Node `k` of `rule` on `tri` (radially projected, weighted by the area element) into
-/// lane `i`: as [`crate::quadrature::RuleLanes::place`] computes it.
+/// `N` consecutive nodes of a rule, copied out of its lanes at once: indexed one node
+/// at a time (each index clamped to the lanes), the loads were a scalar load and an
+/// insert per node and column.
+struct RuleSpan<const N: usize> {
+    l0: [f64; N],
+    l1: [f64; N],
+    l2: [f64; N],
+    w: [f64; N],
+}
+
+impl<const N: usize> RuleSpan<N> {
+    /// The nodes `from`..`from + N` of `rule` (the lanes' last `N` when that passes
+    /// their end, which no caller asks for: a rule's chunks lie within its lanes).
+    #[inline(always)]
+    fn at(rule: &RuleLanes, from: usize) -> Self {
+        let from = from.min(MAX_NODES - N);
+        let span = |column: &[f64; MAX_NODES]| -> [f64; N] {
+            std::array::from_fn(|i| column[from..from + N][i])
+        };
+        RuleSpan { l0: span(&rule.l0), l1: span(&rule.l1), l2: span(&rule.l2), w: span(&rule.w) }
+    }
+
+    /// Node `i`'s barycentric coordinates and weight.
+    #[inline(always)]
+    fn node(&self, i: usize) -> ([f64; 3], f64) {
+        ([self.l0[i], self.l1[i], self.l2[i]], self.w[i])
+    }
+}
+
+/// One node of a rule, `([λ₀, λ₁, λ₂], weight)`, on `tri` (radially projected, weighted
+/// by the area element) into lane `i`: as [`crate::quadrature::RuleLanes::place`]
+/// computes it.
 #[inline(always)]
 fn place_node(
-    rule: &RuleLanes,
-    k: usize,
+    ([l0, l1, l2], w): ([f64; 3], f64),
     [a, b, t]: &[Vec3; 3],
     half_det: f64,
     lanes: &mut Lanes,
     weights: &mut [f64; CHUNK],
     i: usize,
 ) {
-    let k = k.min(MAX_NODES - 1);
-    let (l0, l1, l2) = (rule.l0[k], rule.l1[k], rule.l2[k]);
     let x = dot3((a.x, b.x, t.x), (l0, l1, l2));
     let y = dot3((a.y, b.y, t.y), (l0, l1, l2));
     let z = dot3((a.z, b.z, t.z), (l0, l1, l2));
     let inv = inv_norm((x, y, z));
     (lanes.x[i], lanes.y[i], lanes.z[i]) = (x * inv, y * inv, z * inv);
-    weights[i] = rule.w[k] * half_det * inv * inv * inv;
+    weights[i] = w * half_det * inv * inv * inv;
 }
 
 #[derive(Debug, Default)]
