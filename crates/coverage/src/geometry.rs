@@ -246,6 +246,7 @@ impl Kernel {
     pub const SERIES_MAX_SIN2: f64 = SERIES_MAX_SIN2;
 
     /// The first `terms` coefficients cₙ of asin(y)/y = Σ cₙ y²ⁿ.
+    #[inline]
     pub fn series_coefficients(terms: usize) -> &'static [f64] {
         &ASIN_SERIES[..terms.min(ASIN_SERIES.len())]
     }

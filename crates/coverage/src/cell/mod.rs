@@ -407,11 +407,13 @@ impl GeodesicCell {
 
     /// Largest angle from the site to a vertex: R_i. Agents farther than 2·R_i from the
     /// site cannot cut the cell.
+    #[inline]
     pub fn security_angle(&self) -> f64 {
         2.0 * (0.5 * self.largest_vertex_chord2().sqrt()).min(1.0).asin()
     }
 
     /// The angle of the cell's longest boundary arc (radians).
+    #[inline]
     pub(crate) fn longest_arc(&self) -> f64 {
         let n = self.vertices.len();
         let chord2 = (0..n)

@@ -197,6 +197,7 @@ const MOST_GAUSS_NODES: usize = 7;
 /// keep full relative accuracy on tiny triangles, where b×c of nearly parallel unit
 /// vectors would cancel. The radially projected rules' area factor; below the spherical
 /// area by O(size²).
+#[inline]
 pub(crate) fn half_det(tri: &[Vec3; 3]) -> f64 {
     0.5 * tri[0].dot(&(tri[1] - tri[0]).cross(&(tri[2] - tri[0])))
 }
@@ -208,6 +209,7 @@ fn extent(points: &[Vec3]) -> f64 {
 
 /// The square of the largest distance between any two of `points` (√ is monotone and
 /// correctly rounded: its root is the largest of the distances).
+#[inline]
 pub(crate) fn longest_chord2(points: &[Vec3]) -> f64 {
     let mut chord2: f64 = 0.0;
     for (i, a) in points.iter().enumerate() {
@@ -219,6 +221,7 @@ pub(crate) fn longest_chord2(points: &[Vec3]) -> f64 {
 }
 
 /// The angle of a chord of the unit sphere.
+#[inline]
 pub(crate) fn angle_of_chord(chord: f64) -> f64 {
     2.0 * (0.5 * chord).min(1.0).asin()
 }
@@ -515,6 +518,7 @@ pub(crate) struct Chord {
 
 impl Chord {
     /// The chord from `a` to `b` (unit vectors).
+    #[inline]
     pub(crate) fn between(a: &Vec3, b: &Vec3) -> Self {
         Chord { a: *a, step: b - a, rate: a.cross(b).norm() }
     }
