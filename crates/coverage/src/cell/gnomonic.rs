@@ -435,7 +435,7 @@ mod tests {
     fn the_chart_gives_the_spheres_cells() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         for (n, least_in_chart) in [(6, 0), (30, 80), (300, 95), (3000, 95)] {
-            let (mut in_chart, mut large) = (0, 0);
+            let (mut in_chart, mut large, mut canonical) = (0, 0, 0);
             for _ in 0..100 {
                 let (site, others) = scene(n, &mut rnd);
                 let sphere = on_the_sphere(site, &others);
@@ -472,8 +472,22 @@ mod tests {
                     assert!((c.inward_normal - s.inward_normal).norm() < 1e-15);
                 }
                 assert!((chart.solid_angle() - sphere.solid_angle()).abs() < 1e-13);
+                // and in canonical form the same bits, where every arc is its own bisector's
+                let distinct = |c: &GeodesicCell| {
+                    let b: Vec<CellArc> = c.arcs().collect();
+                    (1..b.len()).all(|k| b[..k].iter().all(|a| a.boundary != b[k].boundary))
+                };
+                if distinct(&chart) && distinct(&sphere) {
+                    let (mut chart, mut sphere) = (chart.clone(), sphere.clone());
+                    chart.canonicalize();
+                    sphere.canonicalize();
+                    assert_eq!(chart, sphere, "N = {n}");
+                    canonical += 1;
+                }
             }
             assert!(in_chart >= least_in_chart, "N = {n}: {in_chart} of 100 in the chart");
+            // (the sphere's pieces of one bisector are the rest: most of N = 6's cells)
+            assert!(n == 6 || 2 * canonical >= in_chart, "N = {n}: {canonical} compared");
             if n == 6 {
                 assert!(large > 0, "a few agents' cells reach past the square");
             }
@@ -492,7 +506,8 @@ mod tests {
         let mut units = ring.clone();
         let cell = GeodesicCell::from_units(0, Vec3::z(), &mut units).unwrap(); // sorts `units`
         assert_eq!(in_the_chart(Vec3::z(), &units).err(), Some(Unsupported::Full));
-        let sphere = on_the_sphere(Vec3::z(), &units);
+        let mut sphere = on_the_sphere(Vec3::z(), &units);
+        sphere.canonicalize();
         assert!(cell == sphere, "the sphere's clip gives the cell");
         assert_eq!(cell.neighbours().len(), 60);
     }

@@ -18,6 +18,7 @@
 //! chart instead, where bisectors are straight lines (the `gnomonic` module); the
 //! sphere's clip is the fallback for larger cells.
 
+mod canonical;
 mod gnomonic;
 
 pub(crate) use gnomonic::{GnomonicClip, with_chart};
@@ -149,6 +150,7 @@ impl GeodesicCell {
             // a large cell, or an error, which the sphere's clip reports in its own terms
             clip_nearest_first(&mut cell, &site, candidates)?;
         }
+        cell.canonicalize();
         Ok(cell)
     }
 

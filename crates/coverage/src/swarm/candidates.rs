@@ -12,6 +12,12 @@
 //! ends within the radius, every site that can cut it was visited in the grid's order,
 //! and the cell is the grid's, bit for bit. Otherwise the grid is asked, and the list
 //! renewed.
+//!
+//! # The last cycle
+//! Before any clip, a cell whose kept sites hold its whole cutting chord tries its last
+//! neighbour cycle at the new positions ([`GeodesicCell::follow`]): the kept sites are
+//! the only ones it has to rule out. Every path ends in the cell's canonical form, so
+//! that all three give the grid's cell, bit for bit.
 
 use crate::cell::{Clip, GeodesicCell, with_chart};
 use crate::error::CoverageError;
@@ -38,8 +44,8 @@ pub(super) struct CellMemory {
     /// R − 2·(drift − kept_at) now.
     kept_at: f64,
     len: u32,
-    /// Whether the last build asked the grid.
-    queried: bool,
+    /// Where the last build found the cell.
+    built: Built,
     kept: [u32; KEPT],
     /// The kept sites when there are more than [`KEPT`] (else empty).
     spill: Vec<u32>,
@@ -53,7 +59,7 @@ impl CellMemory {
             reach: f64::NEG_INFINITY,
             kept_at: 0.0,
             len: 0,
-            queried: true,
+            built: Built::Grid,
             kept: [0; KEPT],
             spill: Vec::new(),
         }
@@ -85,10 +91,22 @@ impl CellMemory {
         (self.reach - moved) * (1.0 - 1e-12) - 1e-15 - 8.0 * f64::EPSILON * drift
     }
 
-    /// Whether the last build asked the grid (rather than the kept sites).
-    pub(super) fn queried(&self) -> bool {
-        self.queried
+    /// Where the last build found the cell.
+    pub(super) fn built(&self) -> Built {
+        self.built
     }
+}
+
+/// Where a build found the cell: each is the grid's cell, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Built {
+    /// The grid's shells.
+    Grid,
+    /// A clip by the kept sites.
+    Kept,
+    /// Its last neighbour cycle, at the sites' new positions
+    /// ([`GeodesicCell::follow`]).
+    Cycle,
 }
 
 /// Rebuilds `cell` as the cell of site `i` among `units`, growing the candidate radius
@@ -106,12 +124,19 @@ pub(super) fn rebuild(
     let start = memory.radius * 1.1;
     let certain = memory.certain(drift);
     if certain > 0.0 {
+        // the last cycle first: no clip at all, when it still holds
+        if cell.agent() == i as u32 && cell.follow(units, memory.sites(), certain) {
+            memory.radius = cell.cutting_chord();
+            memory.built = Built::Cycle;
+            return Ok(());
+        }
         let kept = Kept { sites: memory.sites(), limit: certain };
         if let Some(radius) =
             SHELL.with_borrow_mut(|shell| in_chart(&kept, units, i, start, cell, shell))
         {
+            cell.canonicalize();
             memory.radius = radius;
-            memory.queried = false;
+            memory.built = Built::Kept;
             return Ok(());
         }
     }
@@ -129,8 +154,9 @@ pub(super) fn rebuild(
         memory.keep(&shell.kept, reach.max(shell.outer), drift);
         Ok::<_, CoverageError>(radius)
     })?;
+    cell.canonicalize();
     memory.radius = radius;
-    memory.queried = true;
+    memory.built = Built::Grid;
     Ok(())
 }
 
@@ -309,6 +335,7 @@ fn grow_cell<S: Source>(
 
 #[cfg(test)]
 mod tests {
+    use super::Built;
     use crate::density::{DensityField, Hotspot};
     use crate::geometry::{Hemisphere, Spherical, Vec3};
     use crate::integrals::Derivatives;
@@ -354,7 +381,7 @@ mod tests {
         let n = 600;
         let mut warm = SwarmEvaluator::new(QuadratureConfig::default());
         let mut cells = warm.cells(&dome(), &spiral(n, 0.0)).unwrap_or_else(|e| panic!("{e}"));
-        let (mut kept, mut queried) = (0, 0);
+        let (mut kept, mut queried, mut followed) = (0, 0, 0);
         for step in 1..=40 {
             let xs = spiral(n, 1e-3 * step as f64);
             warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
@@ -362,9 +389,12 @@ mod tests {
             let asked = warm.grid_queries();
             kept += n - asked;
             queried += asked;
+            followed += warm.cycles_followed();
         }
         // the lists last for most steps, and are renewed as the motion outgrows them
         assert!(kept > 40 * n * 3 / 4, "{kept} cells from kept sites in 40 steps");
+        // and most of those cells follow their last cycle, with no clip
+        assert!(followed > kept * 3 / 4, "{followed} of {kept} cells followed their cycle");
         assert!(queried > n / 4, "{queried} grid queries in 40 steps");
     }
 
@@ -419,8 +449,74 @@ mod tests {
         warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
         let fresh = fresh_cells(&xs);
         assert!(fresh[i].neighbours().iter().any(|nb| nb.id == k as u32), "{k} does not cut");
-        assert!(warm.memory[i].queried());
+        assert_eq!(warm.memory[i].built(), Built::Grid);
         assert_eq!(cells, fresh);
+    }
+
+    /// The site nearest to cutting a cell it does not bound moves just far enough to cut
+    /// it (a Delaunay flip: the cell gains it, and two of its neighbours lose each other):
+    /// the cells on both sides of the flip are clipped again, not followed, and every
+    /// cell is the grid's; the cells away from the flip still follow their cycles.
+    #[test]
+    fn a_flip_is_clipped_not_followed() {
+        let n = 300;
+        let mut xs = spiral(n, 0.0);
+        let (mut warm, mut cells) = warmed(&xs);
+        assert!(warm.cycles_followed() > n / 2, "{} followed", warm.cycles_followed());
+        let units: Vec<Vec3> = xs.iter().map(|x| x.normalize()).collect();
+        // k at fraction t of the way to i (along the chord, back on the sphere)
+        let toward =
+            |i: usize, k: usize, t: f64| (units[k] + (units[i] - units[k]) * t).normalize();
+        // by how much k's bisector with i passes inside cell i's farthest vertex
+        let cut = |i: usize, k: usize, t: f64| {
+            let uk = toward(i, k, t);
+            cells[i].vertices().iter().map(|v| v.dot(&(uk - units[i]))).fold(f64::MIN, f64::max)
+        };
+        // the (cell, site) pair that needs the least motion to cut, among the kept sites
+        let mut best: Option<(usize, usize, f64, f64)> = None;
+        for (i, cell) in cells.iter().enumerate() {
+            for &k in warm.memory[i].sites() {
+                let k = k as usize;
+                let bounds = cell.neighbours().iter().any(|nb| nb.id == k as u32);
+                if k == i || bounds || cut(i, k, 0.5) <= 0.0 {
+                    continue;
+                }
+                let (mut lo, mut hi) = (0.0, 0.5);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if cut(i, k, mid) > 0.0 { hi = mid } else { lo = mid }
+                }
+                let moved = (toward(i, k, hi) - units[k]).norm();
+                if best.is_none_or(|b| moved < b.3) {
+                    best = Some((i, k, hi, moved));
+                }
+            }
+        }
+        let (i, k, t, moved) = best.unwrap_or_else(|| panic!("no site can cut a cell"));
+        assert!(moved < 0.02, "the nearest flip needs a move of {moved}");
+        // past the flip by a clear margin
+        let t = t + 0.2 * (0.5 - t).min(t.max(1e-3));
+        let before: Vec<Vec<u32>> =
+            cells.iter().map(|c| c.neighbours().iter().map(|nb| nb.id).collect()).collect();
+        xs[k] = dome().point(&toward(i, k, t));
+        warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(cells, fresh_cells(&xs));
+        assert!(cells[i].neighbours().iter().any(|nb| nb.id == k as u32), "{k} does not cut {i}");
+        let changed: Vec<usize> = (0..n)
+            .filter(|&j| {
+                let now: Vec<u32> = cells[j].neighbours().iter().map(|nb| nb.id).collect();
+                let mut was = before[j].clone();
+                was.sort_unstable();
+                let mut now = now;
+                now.sort_unstable();
+                was != now
+            })
+            .collect();
+        assert!(changed.len() >= 3, "the flip changed the neighbours of {changed:?}");
+        for &j in &changed {
+            assert_ne!(warm.memory[j].built(), Built::Cycle, "cell {j} followed its old cycle");
+        }
+        assert!(warm.cycles_followed() > n / 2, "{} followed", warm.cycles_followed());
     }
 
     /// Long cells at the equator (a swarm that stops 10° above it) keep more sites than

@@ -7,12 +7,13 @@
 //! [`crate::cell`]): the result is exact, whatever the distribution. A cell keeps the
 //! sites its grid query found, and takes its candidates from them while the sites have
 //! moved too little for any other to reach it (see `candidates`): the same cell, without
-//! the query. Cells and integrals are computed in parallel (rayon) when the `parallel`
+//! the query; most often it need not clip at all, and follows its last neighbour cycle
+//! to the sites' new positions. Cells and integrals are computed in parallel (rayon) when the `parallel`
 //! feature is on.
 
 mod candidates;
 
-use candidates::CellMemory;
+use candidates::{Built, CellMemory};
 
 use crate::cell::GeodesicCell;
 use crate::density::Density;
@@ -172,7 +173,17 @@ impl SwarmEvaluator {
     /// others took them from the sites they kept; after a failed evaluation, the cells
     /// it did not reach count as they did the time before).
     pub fn grid_queries(&self) -> usize {
-        self.memory.iter().filter(|m| m.queried()).count()
+        self.built_from(Built::Grid)
+    }
+
+    /// How many cells of the last evaluation followed their last neighbour cycle, with
+    /// no clip at all (counted as [`SwarmEvaluator::grid_queries`] is).
+    pub fn cycles_followed(&self) -> usize {
+        self.built_from(Built::Cycle)
+    }
+
+    fn built_from(&self, built: Built) -> usize {
+        self.memory.iter().filter(|m| m.built() == built).count()
     }
 
     /// The sites' unit vectors, the drift grown by their largest displacement since the
