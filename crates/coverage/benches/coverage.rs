@@ -1,5 +1,6 @@
 //! `cargo bench -p cinedome-coverage`: one agent's TVD-D1 step and the whole swarm's
-//! step at N = 30, 1,000, 10,000 (single-threaded and across all cores).
+//! step at N = 30, 1,000, 10,000 (single-threaded and across all cores), on a still
+//! swarm and, at 10,000, on one whose agents sway.
 //!
 //! The accuracy of the same settings against a refined run is printed first, so that
 //! speed is always read next to the error it buys.
@@ -53,6 +54,36 @@ fn swarm(n: usize) -> Vec<Vec3> {
         .collect()
 }
 
+/// 64 steps of N agents that sway about the lattice of [`swarm`], each along a tangent
+/// of its own, by up to 2e-3 r, five whole periods (0.49 rad a step; ~1e-3 r a step, 4 %
+/// of the mean spacing at N = 10,000).
+fn swaying(n: usize) -> Vec<Vec<Vec3>> {
+    let d = dome();
+    let base = swarm(n);
+    let sway: Vec<(Vec3, f64)> = base
+        .iter()
+        .enumerate()
+        .map(|(k, x)| {
+            let u = x.normalize();
+            let turn = k as f64 * 0.618_033_988_749_895 * 2.0 * PI;
+            let e1 = u.cross(&Vec3::z()).try_normalize(1e-12).unwrap_or(Vec3::x());
+            let e2 = u.cross(&e1);
+            (e1 * turn.cos() + e2 * turn.sin(), (k % 7) as f64)
+        })
+        .collect();
+    (0..64)
+        .map(|step| {
+            let angle = 2.0 * PI * 5.0 * f64::from(step) / 64.0;
+            base.iter()
+                .zip(&sway)
+                .map(|(x, (e, phase))| {
+                    d.point(&(x / d.radius + e * 2e-3 * (angle + phase).sin()).normalize())
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// One agent and its 12 nearest candidates, from a 300-agent lattice.
 fn agent_case() -> (Vec3, Vec<(u32, Vec3)>) {
     let xs = swarm(300);
@@ -66,6 +97,7 @@ fn agent_case() -> (Vec3, Vec<(u32, Vec3)>) {
 
 fn main() {
     report_accuracy();
+    report_reuse();
     divan::main();
 }
 
@@ -93,6 +125,31 @@ fn report_accuracy() {
                 tris as f64 / n as f64
             );
         }
+    }
+}
+
+/// How the cells of the swaying swarm are built, step after step: from their last
+/// neighbour cycle, from their kept sites, or from the grid.
+fn report_reuse() {
+    let d = dome();
+    for n in [1000, 10000] {
+        let frames = swaying(n);
+        let mut sw = SwarmEvaluator::new(QuadratureConfig::default());
+        let mut cells = sw.cells(&d, &frames[0]).unwrap();
+        let (mut followed, mut queried) = (0, 0);
+        for xs in frames.iter().cycle().skip(1).take(128) {
+            sw.cells_into(&d, xs, &mut cells).unwrap();
+            followed += sw.cycles_followed();
+            queried += sw.grid_queries();
+        }
+        let all = 128.0 * n as f64 / 100.0;
+        println!(
+            "reuse swaying N={n:<5}: over 128 steps, {:.1} % of cells followed their last \
+             cycle, {:.1} % clipped by kept sites, {:.1} % asked the grid",
+            followed as f64 / all,
+            (128 * n - followed - queried) as f64 / all,
+            queried as f64 / all
+        );
     }
 }
 
@@ -142,6 +199,28 @@ fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
     bencher.bench_local(|| {
         sw.evaluate_into(&d, &xs, &density, 1.0, Derivatives::Full, &mut eval).unwrap();
         velocities(&d, &xs, &eval, Law::TvdD1, gains, &radii, Vec3::zeros(), 8.0).unwrap()
+    });
+}
+
+/// The same step while every agent moves: each sways about its lattice point along a
+/// tangent of its own, by up to 2e-3 r at 0.49 rad a step (~1e-3 r a step, 4 % of the
+/// mean spacing at N = 10,000), so that cells change, the kept lists age and are
+/// renewed, and some neighbour cycles flip, as in a run.
+#[divan::bench(args = [10000], consts = [8, 6], sample_count = 20)]
+fn swarm_tvd_d1_step_moving<const TOL: i32>(bencher: Bencher, n: usize) {
+    let d = dome();
+    let density = smooth();
+    let frames = swaying(n);
+    let radii = vec![d.radius; n];
+    let mut sw = SwarmEvaluator::new(config::<TOL>());
+    let mut eval = sw.evaluate(&d, &frames[0], &density, 1.0, Derivatives::Full).unwrap();
+    let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
+    let mut step = 0;
+    bencher.bench_local(|| {
+        step = (step + 1) % frames.len();
+        let xs = &frames[step];
+        sw.evaluate_into(&d, xs, &density, 1.0, Derivatives::Full, &mut eval).unwrap();
+        velocities(&d, xs, &eval, Law::TvdD1, gains, &radii, Vec3::zeros(), 8.0).unwrap()
     });
 }
 
