@@ -177,3 +177,87 @@ impl GeodesicCell {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hexagonal patch around the pole: the site (id 0), six neighbours and a second
+    /// ring of six, as unit vectors indexed by id.
+    fn patch() -> Vec<Vec3> {
+        let at = |polar: f64, azimuth: f64| {
+            Vec3::new(polar.sin() * azimuth.cos(), polar.sin() * azimuth.sin(), polar.cos())
+        };
+        let mut units = vec![at(0.0, 0.0)];
+        units.extend((0..6).map(|k| at(0.1, f64::from(k) * std::f64::consts::FRAC_PI_3)));
+        units.extend((0..6).map(|k| at(0.2, (f64::from(k) + 0.5) * std::f64::consts::FRAC_PI_3)));
+        units
+    }
+
+    fn cell_of(units: &[Vec3]) -> GeodesicCell {
+        let mut candidates: Vec<(u32, Vec3)> =
+            units.iter().enumerate().skip(1).map(|(j, u)| (j as u32, *u)).collect();
+        GeodesicCell::from_units(0, units[0], &mut candidates).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn all(units: &[Vec3]) -> Vec<u32> {
+        (1..units.len() as u32).collect()
+    }
+
+    #[test]
+    fn the_canonical_form_is_a_fixed_point_and_starts_at_the_least_id() {
+        let cell = cell_of(&patch());
+        let ids: Vec<u32> = cell.neighbours().iter().map(|nb| nb.id).collect();
+        assert_eq!(ids, [1, 2, 3, 4, 5, 6]);
+        let mut again = cell.clone();
+        again.canonicalize();
+        assert_eq!(again, cell);
+    }
+
+    #[test]
+    fn a_cell_follows_a_small_motion_to_the_clips_bits() {
+        let mut units = patch();
+        let mut cell = cell_of(&units);
+        // everything moves a little, but no neighbour changes
+        for (k, u) in units.iter_mut().enumerate() {
+            let k = k as f64;
+            *u = (*u + Vec3::new(1e-3 * k.sin(), 1e-3 * k.cos(), 0.0)).normalize();
+        }
+        assert!(cell.follow(&units, &all(&units), 2.0));
+        assert_eq!(cell, cell_of(&units));
+    }
+
+    #[test]
+    fn a_cell_does_not_follow_where_its_cycle_no_longer_holds() {
+        let units = patch();
+        let cell = cell_of(&units);
+        // a second-ring site moved next to the site cuts the cell
+        let mut closer = units.clone();
+        closer[7] = (units[0] + units[7] * 0.2).normalize();
+        let mut c = cell.clone();
+        assert!(!c.follow(&closer, &all(&closer), 2.0));
+        assert_eq!(c, cell, "a refused follow leaves the cell as it was");
+        // a neighbour moved away (polar 0.1 → 0.3) leaves an arc of negative length
+        let mut away = units.clone();
+        away[1] = Vec3::new(0.3f64.sin(), 0.0, 0.3f64.cos());
+        assert!(cell_of(&away).neighbours().iter().all(|nb| nb.id != 1), "1 still bounds");
+        assert!(!c.follow(&away, &all(&away), 2.0));
+        // while a smaller move keeps the cycle, and follows to the clip's bits
+        let mut less = units.clone();
+        less[1] = Vec3::new(0.15f64.sin(), 0.0, 0.15f64.cos());
+        let mut followed = cell.clone();
+        assert!(followed.follow(&less, &all(&less), 2.0));
+        assert_eq!(followed, cell_of(&less));
+        // a kept list that is not certain out to the cutting chord
+        assert!(!c.follow(&units, &all(&units), 0.05));
+        // non-finite and missing sites
+        let mut nan = units.clone();
+        nan[3] = Vec3::new(f64::NAN, 0.0, 1.0);
+        assert!(!c.follow(&nan, &all(&units), 2.0));
+        nan[3] = units[3];
+        nan[10] = Vec3::new(f64::NAN, 0.0, 1.0);
+        assert!(!c.follow(&nan, &all(&units), 2.0), "a NaN kept site is the clip's to report");
+        assert!(!c.follow(&units[..5], &all(&units), 2.0));
+        assert_eq!(c, cell);
+    }
+}
