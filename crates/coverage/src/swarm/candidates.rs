@@ -496,22 +496,18 @@ mod tests {
         assert!(moved < 0.02, "the nearest flip needs a move of {moved}");
         // past the flip by a clear margin
         let t = t + 0.2 * (0.5 - t).min(t.max(1e-3));
-        let before: Vec<Vec<u32>> =
-            cells.iter().map(|c| c.neighbours().iter().map(|nb| nb.id).collect()).collect();
+        // each cell's neighbour ids, as a set
+        let ids = |c: &crate::cell::GeodesicCell| {
+            let mut ids: Vec<u32> = c.neighbours().iter().map(|nb| nb.id).collect();
+            ids.sort_unstable();
+            ids
+        };
+        let before: Vec<Vec<u32>> = cells.iter().map(ids).collect();
         xs[k] = dome().point(&toward(i, k, t));
         warm.cells_into(&dome(), &xs, &mut cells).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(cells, fresh_cells(&xs));
         assert!(cells[i].neighbours().iter().any(|nb| nb.id == k as u32), "{k} does not cut {i}");
-        let changed: Vec<usize> = (0..n)
-            .filter(|&j| {
-                let now: Vec<u32> = cells[j].neighbours().iter().map(|nb| nb.id).collect();
-                let mut was = before[j].clone();
-                was.sort_unstable();
-                let mut now = now;
-                now.sort_unstable();
-                was != now
-            })
-            .collect();
+        let changed: Vec<usize> = (0..n).filter(|&j| ids(&cells[j]) != before[j]).collect();
         assert!(changed.len() >= 3, "the flip changed the neighbours of {changed:?}");
         for &j in &changed {
             assert_ne!(warm.memory[j].built(), Built::Cycle, "cell {j} followed its old cycle");

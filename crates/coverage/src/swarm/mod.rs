@@ -8,8 +8,8 @@
 //! sites its grid query found, and takes its candidates from them while the sites have
 //! moved too little for any other to reach it (see `candidates`): the same cell, without
 //! the query; most often it need not clip at all, and follows its last neighbour cycle
-//! to the sites' new positions. Cells and integrals are computed in parallel (rayon) when the `parallel`
-//! feature is on.
+//! to the sites' new positions. Cells and integrals are computed in parallel (rayon)
+//! when the `parallel` feature is on.
 
 mod candidates;
 
