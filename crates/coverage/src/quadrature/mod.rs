@@ -259,7 +259,7 @@ fn apply_rule<const K: usize, F: Integrand<K>>(
 #[derive(Debug, Clone)]
 pub(crate) struct Region<const K: usize> {
     tri: [Vec3; 3],
-    /// Degree-8 value.
+    /// Degree-8 value (zero, never read, for a forced region below the first pass).
     pub high: [f64; K],
     /// Degree-8 minus degree-5 (zero for a forced region).
     diff: [f64; K],
@@ -349,6 +349,13 @@ impl<const K: usize> Region<K> {
     ) -> Self {
         let rules = Rules::get();
         let forced = depth < max_depth && plan.must_split;
+        if forced && depth > 0 {
+            // split before its value is ever read: `integrate_regions` pops the infinite
+            // errors first, and a forced region lies above `max_depth`. Only a first
+            // pass's values are read before that (for the tolerance's scale), so deeper
+            // forced regions are not evaluated at all: 23 nodes each.
+            return Region { tri, high: [0.0; K], diff: [0.0; K], depth, forced, least_error: 0.0 };
+        }
         if !forced && let Some(trusted) = plan.rule {
             let high = apply_rule(rules.trusted(trusted), &tri, f);
             return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
@@ -613,6 +620,55 @@ mod tests {
         let (v, _) = integrate_triangle(tri, &Poly, 1e-13, 10);
         assert!((v[0] - PI / 2.0).abs() < 1e-12, "{}", v[0]);
         // ∫ e^{3z} over the octant = (π/2) ∫_0^1 e^{3z} dz = (π/2)(e³ − 1)/3
+        let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
+        assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
+    }
+
+    /// [`Poly`], counting its evaluations, with every region wider than `split_above`
+    /// forced to split (as a hot spot narrower than the rule's node spacing forces it).
+    struct ForcedPoly {
+        split_above: f64,
+        evaluations: std::cell::Cell<usize>,
+    }
+    impl Integrand<2> for ForcedPoly {
+        fn eval(&self, u: &Vec3) -> [f64; 2] {
+            self.evaluations.set(self.evaluations.get() + 1);
+            Poly.eval(u)
+        }
+        fn error_norm(&self, err: &[f64; 2]) -> f64 {
+            Poly.error_norm(err)
+        }
+        fn plan(&self, _points: &[Vec3], size: f64) -> Plan {
+            Plan { must_split: size > self.split_above, ..Plan::default() }
+        }
+    }
+
+    /// A forced region is split before its value is read: only the first pass's is
+    /// evaluated (for the tolerance's scale), deeper ones not at all; the result is
+    /// still the refinement's to the tolerance.
+    #[test]
+    fn forced_regions_below_the_first_pass_are_not_evaluated() {
+        let octant = [Vec3::x(), Vec3::y(), Vec3::z()];
+        let forced = ForcedPoly { split_above: 0.6, evaluations: Default::default() };
+        let (v, regions) = integrate_triangle(octant, &forced, 1e-13, 10);
+        // the forced regions, as the refinement subdivides them (each into 4)
+        fn forced_in(tri: [Vec3; 3], split_above: f64) -> usize {
+            if extent(&tri) <= split_above {
+                return 0;
+            }
+            let [a, b, c] = tri;
+            let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
+            let children = [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]];
+            1 + children.into_iter().map(|t| forced_in(t, split_above)).sum::<usize>()
+        }
+        let deeper = forced_in(octant, 0.6) - 1;
+        assert!(deeper >= 4, "{deeper} forced regions below the first");
+        let rules = Rules::get();
+        let pair = rules.high.len + rules.low.len;
+        // the first pass's degree-8 value, nothing for the deeper forced regions, the
+        // pair on every other region
+        let expected = rules.high.len + pair * (regions - 1 - deeper);
+        assert_eq!(forced.evaluations.get(), expected, "{regions} regions");
         let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
         assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
     }
