@@ -491,7 +491,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
 
     fn plan(&self, ends: &[Vec3], size: f64) -> Plan {
         if self.all_trusted {
-            return Plan { must_split: false, rule: None, arc: true };
+            return Plan { must_split: false, rule: None, arc: true, top: false };
         }
         Plan::a_priori(self.features, ends, size, self.trust_tol, true)
     }
@@ -1337,7 +1337,8 @@ mod tests {
                                 Some(tol),
                                 true,
                             );
-                            let expected = Plan { must_split: false, rule: None, arc: true };
+                            let expected =
+                                Plan { must_split: false, rule: None, arc: true, top: false };
                             assert_eq!(own, expected, "arc: N = {n}, σ = {sigma}, tol {tol}");
                         }
                     }
@@ -1363,7 +1364,7 @@ mod tests {
                         match rules.widest {
                             TrustedRule::Low => lows += 1,
                             TrustedRule::Mid => mids += 1,
-                            TrustedRule::High => highs += 1,
+                            TrustedRule::High | TrustedRule::Top => highs += 1,
                         }
                         let (mut any_cheaper, mut any_narrower) = (false, false);
                         for tri in tris {

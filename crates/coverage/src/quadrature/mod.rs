@@ -269,6 +269,8 @@ pub(crate) struct Region<const K: usize> {
     /// Least error of the pair's estimate ([`Integrand::least_error`]; zero for a
     /// trusted region, whose model includes it).
     least_error: f64,
+    /// Takes [`TrustedRule::Top`] rather than a split ([`Plan::top`]).
+    top: bool,
 }
 
 impl<const K: usize> Region<K> {
@@ -354,11 +356,20 @@ impl<const K: usize> Region<K> {
             // errors first, and a forced region lies above `max_depth`. Only a first
             // pass's values are read before that (for the tolerance's scale), so deeper
             // forced regions are not evaluated at all: 23 nodes each.
-            return Region { tri, high: [0.0; K], diff: [0.0; K], depth, forced, least_error: 0.0 };
+            let (high, diff) = ([0.0; K], [0.0; K]);
+            return Region { tri, high, diff, depth, forced, least_error: 0.0, top: false };
         }
         if !forced && let Some(trusted) = plan.rule {
             let high = apply_rule(rules.trusted(trusted), &tri, f);
-            return Region { tri, high, diff: [0.0; K], depth, forced, least_error: 0.0 };
+            return Region {
+                tri,
+                high,
+                diff: [0.0; K],
+                depth,
+                forced,
+                least_error: 0.0,
+                top: false,
+            };
         }
         let high = apply_rule(&rules.high, &tri, f);
         let diff = if forced {
@@ -369,7 +380,16 @@ impl<const K: usize> Region<K> {
             d
         };
         let least_error = f.least_error(&tri, size);
-        Region { tri, high, diff, depth, forced, least_error }
+        Region { tri, high, diff, depth, forced, least_error, top: !forced && plan.top }
+    }
+
+    /// The region under [`TrustedRule::Top`], in place of its split: its model is within
+    /// the tolerance, so its value is trusted (no error left).
+    fn take_top<F: Integrand<K>>(&mut self, f: &F) {
+        self.high = apply_rule(&Rules::get().top, &self.tri, f);
+        self.diff = [0.0; K];
+        self.least_error = 0.0;
+        self.top = false;
     }
 
     /// The pair's estimate ([`estimated_error`]), but never below the integrand's
@@ -460,6 +480,14 @@ pub(crate) fn integrate_regions<const K: usize, F: Integrand<K>>(
             forced -= 1;
         } else {
             total_err -= err;
+            if regions[idx].top {
+                // one rule trusted on the whole region instead of its refinement
+                regions[idx].take_top(f);
+                heap.push(ByError(regions[idx].error(f), idx));
+                estimated_splits += 1;
+                evaluated += 1;
+                continue;
+            }
             estimated_splits += 4;
         }
         alive[idx] = false;
@@ -671,6 +699,47 @@ mod tests {
         assert_eq!(forced.evaluations.get(), expected, "{regions} regions");
         let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
         assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
+    }
+
+    /// [`Poly`], counting its evaluations, with the degree-14 rule trusted on every
+    /// region (as the model would on one long against a smooth density).
+    struct TopPoly {
+        evaluations: std::cell::Cell<usize>,
+    }
+    impl Integrand<2> for TopPoly {
+        fn eval(&self, u: &Vec3) -> [f64; 2] {
+            self.evaluations.set(self.evaluations.get() + 1);
+            Poly.eval(u)
+        }
+        fn error_norm(&self, err: &[f64; 2]) -> f64 {
+            Poly.error_norm(err)
+        }
+        fn plan(&self, _points: &[Vec3], _size: f64) -> Plan {
+            Plan { top: true, ..Plan::default() }
+        }
+    }
+
+    /// A region whose pair's estimate asks for a split takes the degree-14 rule instead,
+    /// when its plan trusts that rule: no child is evaluated.
+    #[test]
+    fn a_region_trusting_the_degree_14_rule_takes_it_instead_of_a_split() {
+        let octant = [Vec3::x(), Vec3::y(), Vec3::z()];
+        let top = TopPoly { evaluations: Default::default() };
+        let (v, regions) = integrate_triangle(octant, &top, 1e-13, 10);
+        let rules = Rules::get();
+        assert_eq!(rules.top.len, 64);
+        assert_eq!(regions, 2, "the octant, then its degree-14 value");
+        assert_eq!(top.evaluations.get(), rules.high.len + rules.low.len + rules.top.len);
+        // the pair alone is far from 1e-13 here: the octant's own refinement splits it
+        let (_, plain_regions) = integrate_triangle(octant, &Poly, 1e-13, 10);
+        assert!(plain_regions > 20, "{plain_regions}");
+        // on the whole octant (edges of 90°, where the area element alone varies 5×) the
+        // degree-14 value is far closer than Dunavant's
+        let exact = PI / 2.0 * (3f64.exp() - 1.0) / 3.0;
+        let dunavant = apply_rule(&rules.high, &octant, &Poly);
+        let (e14, e8) = ((v[1] - exact).abs(), (dunavant[1] - exact).abs());
+        assert!(e14 < 1e-5 * exact && e14 < 0.01 * e8, "{e14:e} against Dunavant's {e8:e}");
+        assert_eq!(v, apply_rule(&rules.top, &octant, &Poly));
     }
 
     #[test]

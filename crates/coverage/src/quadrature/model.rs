@@ -23,6 +23,10 @@ pub(crate) struct Plan {
     /// Whether Gauss–Legendre 5 can be trusted on an arc without an error estimate
     /// (see [`trusted_arc`]).
     pub arc: bool,
+    /// Whether [`TrustedRule::Top`] is trusted on a triangle that trusts no cheaper
+    /// rule: then, should the pair's estimate ask for a split, the region takes that
+    /// rule instead (64 nodes, against the 4 children's 64–92 and what they refine into).
+    pub top: bool,
 }
 
 impl Plan {
@@ -38,10 +42,12 @@ impl Plan {
     ) -> Plan {
         let smoothness = Smoothness::of(features, points, size);
         let trusted_triangle = |t| TrustedRule::for_region(&smoothness, t);
+        let rule = if arc { None } else { trust_tol.and_then(trusted_triangle) };
         Plan {
             must_split: smoothness.unresolved,
-            rule: if arc { None } else { trust_tol.and_then(trusted_triangle) },
+            rule,
             arc: arc && trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
+            top: !arc && rule.is_none() && trust_tol.is_some_and(|t| top_trusted(&smoothness, t)),
         }
     }
 
@@ -56,10 +62,12 @@ impl Plan {
     ) {
         let smoothness = Smoothness::of_triangles(features, tris, sizes);
         for (plan, s) in plans.iter_mut().zip(&smoothness).take(tris.len()) {
+            let rule = trust_tol.and_then(|t| TrustedRule::for_region(s, t));
             *plan = Plan {
                 must_split: s.unresolved,
-                rule: trust_tol.and_then(|t| TrustedRule::for_region(s, t)),
+                rule,
                 arc: false,
+                top: rule.is_none() && trust_tol.is_some_and(|t| top_trusted(s, t)),
             };
         }
     }
@@ -108,7 +116,7 @@ impl Plan {
         // its own model); −1 where the rule is not cheaper than `widest`
         let limit = [TrustedRule::Low, TrustedRule::Mid].map(|rule| {
             if rule < widest {
-                let n = MODEL_EXPONENTS[rule as usize];
+                let n = MODEL_EXPONENTS[rule.power_index()];
                 tol / rule.model(&upper) * largest.powi(n) * (1.0 - 1e-9)
             } else {
                 -1.0
@@ -219,6 +227,12 @@ pub(crate) enum TrustedRule {
     Mid,
     /// Dunavant's degree-8 rule, 16 points.
     High,
+    /// The degree-14 conical product of Gauss–Legendre 8, 64 points, trusted on regions
+    /// ~3× wider than Dunavant's rule (a triangle long against the density's log-slope,
+    /// as a rim cell's far from a hot spot). Never chosen a priori: where the pair's
+    /// estimate would split a region it trusts, it replaces the split (and the level or
+    /// two of refinement under it), see [`Plan::top`].
+    Top,
 }
 
 /// Error model of Radon's degree-5 rule: C₅ ρ⁶ (measured envelope 7.1e-7, as below).
@@ -230,6 +244,10 @@ const TRUST_C_MID: f64 = 1.6e-9;
 /// model exceeds 1e-9, below which the tests' rounding allowance dominates; the constant
 /// had been 1.2e-10, ~30× that envelope).
 const TRUST_C_HIGH: f64 = 1.7e-11;
+/// Error model of the degree-14 conical product: C₁₄ ρ¹⁵ (measured envelope 4.0e-21
+/// where the error exceeds 1e-10, below which the tests' rounding allowance dominates).
+/// At a tolerance of 5e-9 it is trusted up to ρ ≈ 5.7, Dunavant's rule up to ρ ≈ 1.9.
+const TRUST_C_TOP: f64 = 1.6e-20;
 /// The constant of [`geometry_envelope`]: the degree-8 constant the floor's least error
 /// was calibrated with (see `AreaIntegrand::least_error`), kept apart from the trust
 /// model's, which it need not follow.
@@ -244,7 +262,9 @@ const GEOMETRY_C: f64 = 1.2e-10;
 const GEOMETRY_RATE: f64 = 6.0;
 
 impl TrustedRule {
-    /// The cheapest rule whose error model is within `tol` on a region.
+    /// The cheapest rule whose error model is within `tol` on a region, of those
+    /// trusted before any node is evaluated (not [`TrustedRule::Top`], which only
+    /// replaces a split: see [`Plan::top`]).
     pub(crate) fn for_region(smoothness: &Smoothness, tol: f64) -> Option<Self> {
         [TrustedRule::Low, TrustedRule::Mid, TrustedRule::High]
             .into_iter()
@@ -254,11 +274,28 @@ impl TrustedRule {
     /// The modelled relative error of this rule on a region.
     fn model(self, smoothness: &Smoothness) -> f64 {
         match self {
-            TrustedRule::Low => TRUST_C_LOW * smoothness.power(0),
-            TrustedRule::Mid => TRUST_C_MID * smoothness.power(1),
-            TrustedRule::High => TRUST_C_HIGH * smoothness.power(2),
+            TrustedRule::Low => TRUST_C_LOW * smoothness.power(self.power_index()),
+            TrustedRule::Mid => TRUST_C_MID * smoothness.power(self.power_index()),
+            TrustedRule::High => TRUST_C_HIGH * smoothness.power(self.power_index()),
+            TrustedRule::Top => TRUST_C_TOP * smoothness.power(self.power_index()),
         }
     }
+
+    /// The index of this rule's exponent in [`MODEL_EXPONENTS`].
+    fn power_index(self) -> usize {
+        match self {
+            TrustedRule::Low => 0,
+            TrustedRule::Mid => 1,
+            TrustedRule::High => 2,
+            TrustedRule::Top => 4,
+        }
+    }
+}
+
+/// Whether [`TrustedRule::Top`]'s model is within `tol` on a region the model can see
+/// (not near an unresolved feature, which must be split whatever the rule).
+fn top_trusted(smoothness: &Smoothness, tol: f64) -> bool {
+    !smoothness.unresolved && TrustedRule::Top.model(smoothness) <= tol
 }
 
 /// Error model of Gauss–Legendre 5 (degree 9) on an arc: C ρ¹⁰ (the 1D remainder
@@ -279,8 +316,8 @@ pub(crate) fn trusted_arc(smoothness: &Smoothness, tol: f64) -> bool {
 const NEAR_ANTIPODE: f64 = 2.5;
 
 /// Exponents n = d + 1 of the models: Radon 5, Gatermann 7, Dunavant 8, Gauss–Legendre 5
-/// (degree 9).
-const MODEL_EXPONENTS: [i32; 4] = [6, 8, 9, 10];
+/// (degree 9), the conical product (degree 14).
+const MODEL_EXPONENTS: [i32; 5] = [6, 8, 9, 10, 15];
 
 /// What the a-priori error model sees of a region: the extent times the fastest rate
 /// of change of ln(integrand) there (ρ, see [`Smoothness::of`]), and, where a floor
@@ -290,7 +327,7 @@ pub(crate) struct Smoothness {
     /// ρ = size · max_k √(G² + rate_k²) (size · G without features).
     pub ratio: f64,
     /// ρ_G^n + Σ_k s_k ρ_k^n for each of [`MODEL_EXPONENTS`].
-    shared: [f64; 4],
+    shared: [f64; 5],
     /// Near a feature it cannot resolve: more than 1.5 widths across (the 16-point
     /// rule's nodes are ~size/4 apart) within size + 6 widths of the feature's centre.
     pub unresolved: bool,
@@ -332,7 +369,7 @@ impl Smoothness {
     ) -> [Smoothness; PLAN_LANES] {
         debug_assert!(tris.len() <= PLAN_LANES && sizes.len() == tris.len());
         let mut mids = [Vec3::zeros(); PLAN_LANES];
-        let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 4], unresolved: false }; PLAN_LANES];
+        let mut out = [Smoothness { ratio: 0.0, shared: [0.0; 5], unresolved: false }; PLAN_LANES];
         for ((tri, size), (mid, s)) in tris.iter().zip(sizes).zip(mids.iter_mut().zip(&mut out)) {
             (*mid, *s) = Smoothness::geometry(tri, *size);
         }
@@ -503,9 +540,9 @@ mod tests {
     fn trusted_rules_stay_within_their_error_model() {
         let mut rnd = crate::testing::uniform(0x9e37_79b9_7f4a_7c15);
         let rules = Rules::get();
-        let mut worst = [0.0f64; 3];
-        let mut shared_worst = [0.0f64; 3];
-        let mut shared_count = [0usize; 3];
+        let mut worst = [0.0f64; 4];
+        let mut shared_worst = [0.0f64; 4];
+        let mut shared_count = [0usize; 4];
         for (floor, width) in floors_and_widths() {
             for &distance_in_widths in &[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 40.0] {
                 for &size_in_widths in &[0.05, 0.1, 0.2, 0.5, 1.0, 1.5] {
@@ -569,17 +606,19 @@ mod tests {
                             (&rules.low, TrustedRule::Low),
                             (&rules.mid, TrustedRule::Mid),
                             (&rules.high, TrustedRule::High),
+                            (&rules.top, TrustedRule::Top),
                         ]
                         .into_iter()
                         .enumerate()
                         {
+                            let p = trusted.power_index();
                             let v = apply_rule(rule, &tri, &f);
                             let err = (0..4).map(|c| (v[c] - exact[c]).abs()).fold(0.0, f64::max)
                                 / exact[0];
                             // 1e-11: rounding of the (u − s)/size moments on tiny triangles
                             let allowed = trusted.model(&smoothness) + 1e-11;
                             worst[k] = worst[k].max(err / allowed);
-                            if smoothness.power(k) < rho.powi(MODEL_EXPONENTS[k]) {
+                            if smoothness.power(p) < rho.powi(MODEL_EXPONENTS[p]) {
                                 shared_worst[k] = shared_worst[k].max(err / allowed);
                                 shared_count[k] += 1;
                             }

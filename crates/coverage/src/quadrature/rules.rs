@@ -74,6 +74,39 @@ fn radon5() -> Vec<Node> {
     n
 }
 
+/// Gauss–Legendre 8 on [−1, 1], the positive half: (node, weight).
+const GL8_HALF: [(f64, f64); 4] = [
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+];
+
+/// A degree-14 rule of 64 points: the conical product of Gauss–Legendre 8 with itself
+/// (Stroud 1971, §2.7). The square (s, t) ∈ [0, 1]² is collapsed onto the triangle by
+/// λ₁ = s, λ₂ = (1 − s) t, with the area element (1 − s); a polynomial of degree d in λ
+/// is then of degree d + 1 in s and d in t, which Gauss–Legendre 8 integrates exactly
+/// up to d = 14. Asymmetric, but all its weights are positive and its points interior;
+/// trusted a priori only where Dunavant's rule is not ([`super::TrustedRule::Top`]),
+/// on triangles that would otherwise be refined a level or two.
+fn conical_product14() -> Vec<Node> {
+    let gl8: Vec<(f64, f64)> = GL8_HALF
+        .iter()
+        .rev()
+        .map(|&(x, w)| (-x, w))
+        .chain(GL8_HALF.iter().copied())
+        .map(|(x, w)| (0.5 * (x + 1.0), 0.5 * w))
+        .collect();
+    let mut n = Vec::with_capacity(64);
+    for &(s, ws) in &gl8 {
+        for &(t, wt) in &gl8 {
+            let (l1, l2) = (s, (1.0 - s) * t);
+            n.push(([1.0 - l1 - l2, l1, l2], 2.0 * ws * wt * (1.0 - s)));
+        }
+    }
+    n
+}
+
 /// Gauss–Kronrod 7/15 on [−1, 1]: (node, Kronrod weight, Gauss weight or 0).
 pub(super) const GK15: [(f64, f64, f64); 8] = [
     (0.991_455_371_120_812_6, 0.022_935_322_010_529_22, 0.0),
@@ -100,6 +133,7 @@ pub(super) const SHORT_ARC: f64 = 0.5;
 /// The fixed rules, built once.
 #[derive(Debug, Clone)]
 pub(crate) struct Rules {
+    pub(crate) top: RuleLanes,
     pub(crate) high: RuleLanes,
     pub(crate) mid: RuleLanes,
     pub(crate) low: RuleLanes,
@@ -109,6 +143,7 @@ impl Rules {
     pub fn get() -> &'static Rules {
         static RULES: std::sync::OnceLock<Rules> = std::sync::OnceLock::new();
         RULES.get_or_init(|| Rules {
+            top: RuleLanes::new(&conical_product14()),
             high: RuleLanes::new(&dunavant8()),
             mid: RuleLanes::new(&gatermann7()),
             low: RuleLanes::new(&radon5()),
@@ -121,6 +156,7 @@ impl Rules {
             super::TrustedRule::Low => &self.low,
             super::TrustedRule::Mid => &self.mid,
             super::TrustedRule::High => &self.high,
+            super::TrustedRule::Top => &self.top,
         }
     }
 }
@@ -190,8 +226,8 @@ pub(crate) const GL4: [(f64, f64); 4] = [
     (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
 ];
 
-/// Most nodes of one triangle rule (Dunavant 8).
-pub(crate) const MAX_NODES: usize = 16;
+/// Most nodes of one triangle rule (the conical product).
+pub(crate) const MAX_NODES: usize = 64;
 
 #[cfg(test)]
 mod tests {
@@ -221,6 +257,14 @@ mod tests {
     #[test]
     fn dunavant8_is_exact_to_degree_8() {
         check_degree(&dunavant8(), 8);
+    }
+
+    #[test]
+    fn the_conical_product_is_exact_to_degree_14() {
+        let rule = conical_product14();
+        assert_eq!(rule.len(), 64);
+        check_degree(&rule, 14);
+        assert!(rule.iter().all(|(l, w)| *w > 0.0 && l.iter().all(|x| *x > 0.0)));
     }
 
     #[test]
