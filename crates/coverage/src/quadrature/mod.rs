@@ -17,8 +17,10 @@
 //! * **Adaptive.** Otherwise both triangle rules are applied and their difference
 //!   estimates the error of the degree-8 result; triangles whose estimate exceeds their
 //!   share of the tolerance are split in four at the edge midpoints (exactly tiling the
-//!   spherical triangle), worst first, up to `max_depth`. Arcs use Gauss–Kronrod 3/7 or
-//!   7/15 with bisection, on the arc's chord (no trigonometry per node).
+//!   spherical triangle), worst first, up to `max_depth`; a triangle whose model trusts
+//!   the degree-14 conical product of Gauss–Legendre 8 (64 points, `TrustedRule::Top`)
+//!   takes that rule instead of its split. Arcs use Gauss–Kronrod 3/7 or 7/15 with
+//!   bisection, on the arc's chord (no trigonometry per node).
 
 use serde::{Deserialize, Serialize};
 

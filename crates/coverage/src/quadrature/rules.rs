@@ -1,6 +1,6 @@
-//! The fixed rules: Dunavant's degree-8, Gatermann's degree-7 and Radon's degree-5 rules
-//! on triangles (as structure-of-arrays lanes), Gauss–Kronrod 3/7 and 7/15 and
-//! Gauss–Legendre 5 on arcs.
+//! The fixed rules: a degree-14 conical product, Dunavant's degree-8, Gatermann's degree-7
+//! and Radon's degree-5 rules on triangles (as structure-of-arrays lanes), Gauss–Kronrod
+//! 3/7 and 7/15 and Gauss–Legendre 4 and 5 on arcs.
 
 use crate::fastmath::{dot3, inv_norm};
 use crate::geometry::Vec3;
