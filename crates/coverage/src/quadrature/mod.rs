@@ -654,13 +654,18 @@ mod tests {
         assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
     }
 
-    /// [`Poly`], counting its evaluations, with every region wider than `split_above`
-    /// forced to split (as a hot spot narrower than the rule's node spacing forces it).
-    struct ForcedPoly {
-        split_above: f64,
+    /// [`Poly`], counting its evaluations, with the plan `plan(size)` for a region of
+    /// extent `size`.
+    struct CountingPoly<P> {
+        plan: P,
         evaluations: std::cell::Cell<usize>,
     }
-    impl Integrand<2> for ForcedPoly {
+    impl<P: Fn(f64) -> Plan> CountingPoly<P> {
+        fn new(plan: P) -> Self {
+            CountingPoly { plan, evaluations: Default::default() }
+        }
+    }
+    impl<P: Fn(f64) -> Plan> Integrand<2> for CountingPoly<P> {
         fn eval(&self, u: &Vec3) -> [f64; 2] {
             self.evaluations.set(self.evaluations.get() + 1);
             Poly.eval(u)
@@ -669,7 +674,7 @@ mod tests {
             Poly.error_norm(err)
         }
         fn plan(&self, _points: &[Vec3], size: f64) -> Plan {
-            Plan { must_split: size > self.split_above, ..Plan::default() }
+            (self.plan)(size)
         }
     }
 
@@ -679,7 +684,9 @@ mod tests {
     #[test]
     fn forced_regions_below_the_first_pass_are_not_evaluated() {
         let octant = [Vec3::x(), Vec3::y(), Vec3::z()];
-        let forced = ForcedPoly { split_above: 0.6, evaluations: Default::default() };
+        // every region wider than 0.6 rad forced to split, as a hot spot narrower than the
+        // rule's node spacing forces it
+        let forced = CountingPoly::new(|size| Plan { must_split: size > 0.6, ..Plan::default() });
         let (v, regions) = integrate_triangle(octant, &forced, 1e-13, 10);
         // the forced regions, as the refinement subdivides them (each into 4)
         fn forced_in(tri: [Vec3; 3], split_above: f64) -> usize {
@@ -703,30 +710,14 @@ mod tests {
         assert!((v[1] - exact).abs() < 1e-11 * exact, "{} vs {exact}", v[1]);
     }
 
-    /// [`Poly`], counting its evaluations, with the degree-14 rule trusted on every
-    /// region (as the model would on one long against a smooth density).
-    struct TopPoly {
-        evaluations: std::cell::Cell<usize>,
-    }
-    impl Integrand<2> for TopPoly {
-        fn eval(&self, u: &Vec3) -> [f64; 2] {
-            self.evaluations.set(self.evaluations.get() + 1);
-            Poly.eval(u)
-        }
-        fn error_norm(&self, err: &[f64; 2]) -> f64 {
-            Poly.error_norm(err)
-        }
-        fn plan(&self, _points: &[Vec3], _size: f64) -> Plan {
-            Plan { top: true, ..Plan::default() }
-        }
-    }
-
     /// A region whose pair's estimate asks for a split takes the degree-14 rule instead,
     /// when its plan trusts that rule: no child is evaluated.
     #[test]
     fn a_region_trusting_the_degree_14_rule_takes_it_instead_of_a_split() {
         let octant = [Vec3::x(), Vec3::y(), Vec3::z()];
-        let top = TopPoly { evaluations: Default::default() };
+        // the degree-14 rule trusted on every region (as the model trusts it on one long
+        // against a smooth density)
+        let top = CountingPoly::new(|_| Plan { top: true, ..Plan::default() });
         let (v, regions) = integrate_triangle(octant, &top, 1e-13, 10);
         let rules = Rules::get();
         assert_eq!(rules.top.len, 64);
