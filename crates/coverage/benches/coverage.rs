@@ -189,17 +189,7 @@ fn agent_cell_only(bencher: Bencher) {
 /// integrals, velocities. Uses every core (rayon).
 #[divan::bench(args = [30, 1000, 10000], consts = [8, 6], sample_count = 20)]
 fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
-    let d = dome();
-    let density = smooth();
-    let xs = swarm(n);
-    let radii = vec![d.radius; n];
-    let mut sw = SwarmEvaluator::new(config::<TOL>());
-    let mut eval = sw.evaluate(&d, &xs, &density, 1.0, Derivatives::Full).unwrap();
-    let gains = Gains { kappa: 1.0, kappa_n: 1.0 };
-    bencher.bench_local(|| {
-        sw.evaluate_into(&d, &xs, &density, 1.0, Derivatives::Full, &mut eval).unwrap();
-        velocities(&d, &xs, &eval, Law::TvdD1, gains, &radii, Vec3::zeros(), 8.0).unwrap()
-    });
+    swarm_steps::<TOL>(bencher, vec![swarm(n)]);
 }
 
 /// The same step while every agent moves: each sways about its lattice point along a
@@ -208,10 +198,14 @@ fn swarm_tvd_d1_step<const TOL: i32>(bencher: Bencher, n: usize) {
 /// renewed, and some neighbour cycles flip, as in a run.
 #[divan::bench(args = [10000], consts = [8, 6], sample_count = 20)]
 fn swarm_tvd_d1_step_moving<const TOL: i32>(bencher: Bencher, n: usize) {
+    swarm_steps::<TOL>(bencher, swaying(n));
+}
+
+/// The swarm's TVD-D1 step, each iteration on the next of `frames` (cyclically).
+fn swarm_steps<const TOL: i32>(bencher: Bencher, frames: Vec<Vec<Vec3>>) {
     let d = dome();
     let density = smooth();
-    let frames = swaying(n);
-    let radii = vec![d.radius; n];
+    let radii = vec![d.radius; frames[0].len()];
     let mut sw = SwarmEvaluator::new(config::<TOL>());
     let mut eval = sw.evaluate(&d, &frames[0], &density, 1.0, Derivatives::Full).unwrap();
     let gains = Gains { kappa: 1.0, kappa_n: 1.0 };

@@ -1364,7 +1364,8 @@ mod tests {
                         match rules.widest {
                             TrustedRule::Low => lows += 1,
                             TrustedRule::Mid => mids += 1,
-                            TrustedRule::High | TrustedRule::Top => highs += 1,
+                            TrustedRule::High => highs += 1,
+                            TrustedRule::Top => panic!("the cell bound took the degree-14 rule"),
                         }
                         let (mut any_cheaper, mut any_narrower) = (false, false);
                         for tri in tris {

@@ -273,12 +273,13 @@ impl TrustedRule {
 
     /// The modelled relative error of this rule on a region.
     fn model(self, smoothness: &Smoothness) -> f64 {
-        match self {
-            TrustedRule::Low => TRUST_C_LOW * smoothness.power(self.power_index()),
-            TrustedRule::Mid => TRUST_C_MID * smoothness.power(self.power_index()),
-            TrustedRule::High => TRUST_C_HIGH * smoothness.power(self.power_index()),
-            TrustedRule::Top => TRUST_C_TOP * smoothness.power(self.power_index()),
-        }
+        let constant = match self {
+            TrustedRule::Low => TRUST_C_LOW,
+            TrustedRule::Mid => TRUST_C_MID,
+            TrustedRule::High => TRUST_C_HIGH,
+            TrustedRule::Top => TRUST_C_TOP,
+        };
+        constant * smoothness.power(self.power_index())
     }
 
     /// The index of this rule's exponent in [`MODEL_EXPONENTS`].

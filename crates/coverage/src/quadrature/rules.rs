@@ -87,8 +87,8 @@ const GL8_HALF: [(f64, f64); 4] = [
 /// λ₁ = s, λ₂ = (1 − s) t, with the area element (1 − s); a polynomial of degree d in λ
 /// is then of degree d + 1 in s and d in t, which Gauss–Legendre 8 integrates exactly
 /// up to d = 14. Asymmetric, but all its weights are positive and its points interior;
-/// trusted a priori only where Dunavant's rule is not ([`super::TrustedRule::Top`]),
-/// on triangles that would otherwise be refined a level or two.
+/// never chosen a priori: it replaces the split of a region whose model trusts it
+/// ([`super::TrustedRule::Top`]), and the level or two of refinement under it.
 fn conical_product14() -> Vec<Node> {
     let gl8: Vec<(f64, f64)> = GL8_HALF
         .iter()
