@@ -11,7 +11,7 @@ pub(crate) fn geometry_envelope(size: f64) -> f64 {
     GEOMETRY_C * (size * GEOMETRY_RATE).powi(9)
 }
 
-/// An integrand's a-priori view of one region ([`Integrand::plan`]).
+/// An integrand's a-priori view of one region ([`Integrand::plan`](super::Integrand::plan)).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(crate) struct Plan {
     /// Must be split before any rule is trusted on it: a 16-point rule cannot see a hot

@@ -189,7 +189,7 @@ impl RuleLanes {
     }
 
     /// The nodes on `tri` as unit vectors and weights (the scalar reference of
-    /// [`crate::nodes::place_triangle`]).
+    /// [`crate::nodes::Chunk::placed`]).
     pub(crate) fn place(&self, tri: &[Vec3; 3]) -> ([Vec3; MAX_NODES], [f64; MAX_NODES]) {
         let half_det = half_det(tri);
         let mut us = [Vec3::zeros(); MAX_NODES];
