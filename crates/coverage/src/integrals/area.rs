@@ -192,10 +192,10 @@ macro_rules! with_constant_parts {
 use with_constant_parts;
 
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
-    /// The total of trusted rules on triangles (`rule(k)` that of triangle k). Without
-    /// the Jacobian the sums are kept per lane pair over all the chunks
-    /// ([`nodes::LaneSums`]); with its 19 columns (whose lane-pair sums would stay in
-    /// memory) each chunk is summed at once. One vectorized call per triangle, or per
+    /// The total of trusted rules on triangles (`rule(k)` that of triangle k), its sums
+    /// kept per lane pair over all the chunks ([`nodes::LaneSums`]). With the Jacobian's
+    /// 19 columns those stay in memory, yet this took 1.5–2 % less of a 10,000-cell D1
+    /// evaluation than a horizontal sum per chunk. One vectorized call per triangle, or per
     /// pair of neighbouring triangles under a 12-node rule, which share their last
     /// half-full chunk: one call looping over the triangles compiled to slower code
     /// (13 % more profile samples on a scale-10000 step).
@@ -235,15 +235,9 @@ impl<F: FrozenDensity> AreaIntegrand<'_, F> {
                 }
             }
         }
-        if self.parts.jacobian {
-            let mut total = [0.0; AREA_K];
-            each(self, tris, rule, &mut total);
-            total
-        } else {
-            let mut sums = nodes::LaneSums::default();
-            each(self, tris, rule, &mut sums);
-            sums.total()
-        }
+        let mut sums = nodes::LaneSums::default();
+        each(self, tris, rule, &mut sums);
+        sums.total()
     }
 }
 
