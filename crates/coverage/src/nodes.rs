@@ -238,7 +238,7 @@ impl Chunk {
         Chunk::weighted(&lanes, &weights, &phi, &rate)
     }
 
-    /// s = u·site, v = u − s·site and the kernels θ, k, and when `DK` dk/ds (see
+    /// s = u·site, v = u − s·site and the kernels θ², k, and when `DK` dk/ds (see
     /// [`Kernel`]; 0 otherwise): by the series with `terms` terms, and, when `exact`, by
     /// atan and division for every lane outside the series' range (selected per lane, as
     /// the tests' scalar reference `Kernel::with_terms` does).
@@ -269,7 +269,8 @@ impl Chunk {
             }
         }
         for i in 0..CHUNK {
-            out.theta[i] = x2[i].sqrt() * out.k[i];
+            // θ = sinθ · k: θ² needs no square root
+            out.theta2[i] = x2[i] * (out.k[i] * out.k[i]);
             if DK {
                 out.dk[i] = -2.0 * out.s[i] * dk_dx[i];
             }
@@ -280,7 +281,7 @@ impl Chunk {
                 let theta = crate::fastmath::angle_of_norm(sin, cos);
                 let k = theta_over_sin_given(theta, sin);
                 let series = cos > 0.0 && x2[i] < Kernel::SERIES_MAX_SIN2;
-                out.theta[i] = if series { out.theta[i] } else { theta };
+                out.theta2[i] = if series { out.theta2[i] } else { theta * theta };
                 out.k[i] = if series { out.k[i] } else { k };
                 if DK {
                     let dk = kernel_dk_given(theta, sin, cos);
@@ -347,7 +348,8 @@ struct Kernels {
     vx: [f64; CHUNK],
     vy: [f64; CHUNK],
     vz: [f64; CHUNK],
-    theta: [f64; CHUNK],
+    /// θ² (the cost's g²/r²).
+    theta2: [f64; CHUNK],
     k: [f64; CHUNK],
     dk: [f64; CHUNK],
 }
@@ -402,11 +404,11 @@ fn area_columns<const JACOBIAN: bool, S: ColumnSink<AREA_K>>(
     let lane = |i: usize| {
         let (s, k, phi, rate) = (kern.s[i], kern.k[i], chunk.phi[i], chunk.rate[i]);
         let (vx, vy, vz) = (kern.vx[i], kern.vy[i], kern.vz[i]);
-        let theta = kern.theta[i];
+        let theta2 = kern.theta2[i];
         let h = s * k;
         let (kphi, krate) = (k * phi, k * rate);
         let (mut a, mut b) = ([0.0; AREA_K], [0.0; AREA_K]);
-        a[..10].copy_from_slice(&[phi, h, kphi, kphi, kphi, theta * theta, krate, krate, krate, h]);
+        a[..10].copy_from_slice(&[phi, h, kphi, kphi, kphi, theta2, krate, krate, krate, h]);
         b[..10].copy_from_slice(&[1.0, phi, vx, vy, vz, phi, vx, vy, vz, rate]);
         if JACOBIAN {
             let dk = kern.dk[i];
@@ -744,7 +746,7 @@ mod tests {
                 let reference =
                     Kernel::with_terms(s, dot3((v.x, v.y, v.z), (v.x, v.y, v.z)).sqrt(), 15);
                 for (a, b) in [
-                    (kern.theta[i], reference.theta),
+                    (kern.theta2[i], reference.theta * reference.theta),
                     (kern.k[i], reference.k),
                     (kern.dk[i], reference.dk),
                 ] {
