@@ -104,6 +104,23 @@ fn main() {
 fn report_accuracy() {
     let d = dome();
     let fine = QuadratureConfig { rel_tol: 1e-13, max_depth: 14, max_triangles: 1 << 20 };
+    // the agent bench's own cell, at both of its tolerances
+    let (me, cands) = agent_case();
+    let cell = GeodesicCell::build(&d, 0, &me, &cands).unwrap();
+    for (name, density) in [("smooth σ=2.2", smooth()), ("sharp σ=0.3", sharp())] {
+        let refined = integrate_cell(&d, &cell, &density, 1.0, Derivatives::Full, &fine);
+        for rel_tol in [1e-8, 1e-6] {
+            let cfg = QuadratureConfig { rel_tol, ..Default::default() };
+            let c = integrate_cell(&d, &cell, &density, 1.0, Derivatives::Full, &cfg);
+            let e = (c.centroid - refined.centroid).norm() / (cell.security_angle() * d.radius);
+            let jacobian = (c.dc_dp_self - refined.dc_dp_self).norm() / refined.dc_dp_self.norm();
+            println!(
+                "accuracy {name:<13} agent  rel-tol {rel_tol:.0e}: centroid error / cell size: \
+                 {e:.1e}, ∂c/∂p_i relative {jacobian:.1e}; {} triangles",
+                c.triangles
+            );
+        }
+    }
     for (name, density) in [("smooth σ=2.2", smooth()), ("sharp σ=0.3", sharp())] {
         for (n, rel_tol) in [(30usize, 1e-8), (1000, 1e-8), (30, 1e-6), (1000, 1e-6)] {
             let xs = swarm(n);
