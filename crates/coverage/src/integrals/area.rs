@@ -194,7 +194,7 @@ use with_constant_parts;
 impl<F: FrozenDensity> AreaIntegrand<'_, F> {
     /// The total of trusted rules on triangles (`rule(k)` that of triangle k), its sums
     /// kept per lane pair over all the chunks ([`nodes::LaneSums`]). With the Jacobian's
-    /// 19 columns those stay in memory, yet this took 1.5–2 % less of a 10,000-cell D1
+    /// 19 columns those stay in memory, yet this took 1–2 % less of a 10,000-cell D1
     /// evaluation than a horizontal sum per chunk. One vectorized call per triangle, or per
     /// pair of neighbouring triangles under a 12-node rule, which share their last
     /// half-full chunk: one call looping over the triangles compiled to slower code

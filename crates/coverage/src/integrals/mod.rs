@@ -387,7 +387,7 @@ fn integrate_with<F: FrozenDensity>(
             terms,
             features,
             trust_tol: f.trust_tol,
-            all_trusted: false,
+            all_trusted: false, // decided by `add_neighbour_blocks`
             series_terms: f.series_terms,
             exact: f.parts.exact,
         };
