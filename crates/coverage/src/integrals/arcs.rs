@@ -16,13 +16,15 @@ pub(super) struct ArcIntegrand<'a, F> {
     pub(super) site: Vec3,
     pub(super) density: &'a F,
     pub(super) ln_scale: f64,
-    /// As [`AreaIntegrand::terms`](super::AreaIntegrand::terms).
+    /// As [`AreaIntegrand::terms`](super::area::AreaIntegrand::terms).
     pub(super) terms: u64,
     pub(super) features: &'a [DensityFeature],
-    /// As [`AreaIntegrand::trust_tol`](super::AreaIntegrand::trust_tol), for Gauss–Legendre 5 on whole arcs.
+    /// As [`AreaIntegrand::trust_tol`](super::area::AreaIntegrand::trust_tol), for
+    /// Gauss–Legendre 4 or 5 on whole arcs.
     pub(super) trust_tol: Option<f64>,
     /// Every arc of the cell trusts Gauss–Legendre 5 (or 4) by [`Plan::a_priori_arcs`]:
-    /// each arc's own plan is known without computing it.
+    /// each arc's own plan is known without computing it. Set by
+    /// [`add_neighbour_blocks`], which decides it.
     pub(super) all_trusted: bool,
     pub(super) series_terms: usize,
     /// As [`nodes::AreaParts::exact`].
@@ -37,7 +39,7 @@ impl<F: FrozenDensity> Integrand<ARC_K> for ArcIntegrand<'_, F> {
         values
     }
 
-    /// As [`AreaIntegrand`](super::AreaIntegrand)'s.
+    /// As [`AreaIntegrand`](super::area::AreaIntegrand)'s.
     #[inline]
     fn accumulate_nodes(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; ARC_K]) {
         crate::simd::vectorized(RuleNodes { integrand: self, us, weights, acc });
@@ -103,7 +105,7 @@ impl<F: FrozenDensity> Chunked<ARC_K> for ArcIntegrand<'_, F> {
 
 /// Gauss–Legendre 5 of [`ArcIntegrand`] on one segment of a chord, for
 /// [`crate::simd::vectorized`].
-pub(super) struct ArcRule<'a, 'b, F> {
+struct ArcRule<'a, 'b, F> {
     integrand: &'a ArcIntegrand<'b, F>,
     chord: &'a Chord,
     mid: f64,
@@ -135,7 +137,7 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcRule<'_, '_, F> {
 /// Node x (weight w) of Gauss–Legendre on the segment mid ± half of `chord` into lane
 /// `i`, with [`Chord::node`]'s arithmetic; a lane past `lanes.len` holds +z.
 #[inline(always)]
-pub(super) fn place_arc_node(
+fn place_arc_node(
     c: &Chord,
     (mid, half): (f64, f64),
     (x, w): (f64, f64),
@@ -157,7 +159,7 @@ pub(super) fn place_arc_node(
 /// across arcs (the arc integrand does not depend on the neighbour, see
 /// [`nodes::ARC_K`]), each arc's sum added to `sums` (one per arc), for
 /// [`crate::simd::vectorized`]. Each node as [`ArcRule`] places it.
-pub(super) struct PackedArcs<'a, 'b, F, const N: usize> {
+struct PackedArcs<'a, 'b, F, const N: usize> {
     integrand: &'a ArcIntegrand<'b, F>,
     /// Gauss–Legendre's (node, weight) on [−1, 1]; N a constant, so that a node's arc
     /// and place in it take no division.
@@ -252,11 +254,10 @@ impl<F: FrozenDensity, const N: usize> PackedArcs<'_, '_, F, N> {
 
 /// Which lanes of Gauss–Kronrod 3/7's chunk are Gauss nodes (±0.77, 0; the eighth lane
 /// is padding).
-pub(super) const GK7_GAUSS_LANES: [bool; nodes::CHUNK] =
-    [false, false, true, true, false, false, true, false];
+const GK7_GAUSS_LANES: [bool; nodes::CHUNK] = [false, false, true, true, false, false, true, false];
 
 /// [`ArcIntegrand`]'s Kronrod and Gauss sums of one chunk, for [`crate::simd::vectorized`].
-pub(super) struct ArcPair<'a, 'b, F> {
+struct ArcPair<'a, 'b, F> {
     integrand: &'a ArcIntegrand<'b, F>,
     us: &'a [Vec3],
     wk: &'a [f64],
@@ -295,35 +296,41 @@ impl<F: FrozenDensity> crate::simd::NodeWork for ArcPair<'_, '_, F> {
 /// ([`PackedArcs`]).
 #[derive(Default)]
 pub(super) struct ArcScratch {
+    /// The cell's neighbour arcs, grouped by neighbour in the neighbours' order.
     chords: Vec<Chord>,
+    /// Each arc's neighbour, an index into [`GeodesicCell::neighbours`].
     owners: Vec<usize>,
+    /// Each arc's sums ([`ARC_K`] columns).
     sums: Vec<[f64; ARC_K]>,
 }
 
-/// What the arc terms need of the cell's area integrals (unit sphere, scaled as φ is).
+/// What the arc terms take from the cell's area integrals and its geometry.
 #[derive(Clone, Copy)]
-pub(super) struct CellPart {
-    /// ∫φ, for the tolerance's scale.
+pub(super) struct AreaResults {
+    /// ∫φ dΩ over the cell (unit sphere, φ scaled by e^(−s) as the arcs' φ is), for the
+    /// tolerance's scale.
     pub(super) plain: f64,
-    /// m̂_i.
+    /// m̂_i = ∫h φ dΩ, the same scale: m_i/(r² e^s). Positive (a degenerate cell has no
+    /// Jacobian blocks).
     pub(super) m_hat: f64,
-    /// c_i − p_i (world).
+    /// c_i − p_i (metres, world frame).
     pub(super) delta: Vec3,
-    /// The dome's radius r.
+    /// The dome's radius r (metres).
     pub(super) radius: f64,
-    /// The cell's size (its security angle).
+    /// The cell's size, its security angle (radians).
     pub(super) size: f64,
 }
 
 /// The arcs' terms of ∂c_i/∂p_i (eq 25) added to `dc_dp_self`, and the blocks ∂c_i/∂p_j
-/// (eq 26) into `dc_dp_neighbours`, sorted by neighbour id. Every arc whole under
+/// (eq 26) pushed onto `dc_dp_neighbours` (empty on entry), which is then sorted by
+/// neighbour id. Every arc whole under
 /// Gauss–Legendre 4 or 5 where [`Plan::a_priori_arcs`] trusts one on the cell's longest
 /// arc, their nodes packed densely; otherwise each arc adaptively, to a share of
 /// rel-tol × ∫φ weighted by its neighbour's chord.
 pub(super) fn add_neighbour_blocks<F: FrozenDensity>(
     cell: &GeodesicCell,
     mut g: ArcIntegrand<'_, F>,
-    CellPart { plain, m_hat, delta, radius: r, size }: CellPart,
+    AreaResults { plain, m_hat, delta, radius: r, size }: AreaResults,
     cfg: &QuadratureConfig,
     scratch: &mut ArcScratch,
     (dc_dp_self, dc_dp_neighbours): (&mut Mat3, &mut Vec<(u32, Mat3)>),

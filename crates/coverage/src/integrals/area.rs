@@ -104,7 +104,7 @@ impl<F: FrozenDensity> Chunked<AREA_K> for AreaIntegrand<'_, F> {
 
 /// One triangle rule of the area integrand added into a sink, for
 /// [`crate::simd::vectorized`].
-pub(super) struct TriangleRule<'a, F, S> {
+struct TriangleRule<'a, F, S> {
     integrand: &'a AreaIntegrand<'a, F>,
     rule: &'a RuleLanes,
     tri: &'a [Vec3; 3],
@@ -132,7 +132,7 @@ impl<F: FrozenDensity, S: nodes::ColumnSink<AREA_K>> TriangleRule<'_, F, S> {
 
 /// One rule of 12 nodes on two triangles, their last half-full chunks shared, added into
 /// a sink, for [`crate::simd::vectorized`].
-pub(super) struct TrianglePairRule<'a, F, S> {
+struct TrianglePairRule<'a, F, S> {
     integrand: &'a AreaIntegrand<'a, F>,
     rule: &'a RuleLanes,
     tris: [&'a [Vec3; 3]; 2],

@@ -33,9 +33,11 @@
 //! costs are multiplied back by e^s (they may underflow to 0; the centroid does not).
 //!
 //! # Layout
-//! This file holds the results and one cell's driver ([`integrate_frozen`]);
-//! `triangulation` cuts the cell into triangles, `area` integrates over them and `arcs`
-//! along the boundary for the Jacobian blocks.
+//! This file holds the results, one cell's driver ([`integrate_frozen`], with the area
+//! part of ∂c_i/∂p_i, eq 24), its per-thread scratch, the column indices and the chunk
+//! helpers both integrands share; `triangulation` cuts the cell into triangles, `area`
+//! integrates over them, `arcs` along the boundary for the Jacobian blocks (eqs 25–26),
+//! and `tests` checks them.
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -44,7 +46,7 @@ use serde::Serialize;
 use crate::cell::GeodesicCell;
 use crate::density::{Density, DensityFeature, FrozenDensity};
 use crate::geometry::{Hemisphere, Kernel, Mat3, Vec3};
-use crate::nodes;
+use crate::nodes::{self, AREA_K};
 use crate::quadrature::{
     Plan, QuadratureConfig, Refinement, Region, Rules, TrustedRule, angle_of_chord,
     integrate_regions, longest_chord2,
@@ -56,15 +58,12 @@ mod area;
 mod tests;
 mod triangulation;
 
-use arcs::{ArcIntegrand, CellPart};
+use arcs::{ArcIntegrand, AreaResults};
 use area::AreaIntegrand;
 use triangulation::{cell_triangles, site_fan};
 
 /// Below this ratio m_i / ∫φ a cell is degenerate (see the module docs).
 pub const DEGENERATE_MASS_RATIO: f64 = 0.1;
-
-/// A cell's triangles are at most this long (radians): see [`cell_triangles`].
-const MAX_TRIANGLE_EDGE: f64 = 1.0;
 
 /// What to compute beyond mass, centroid and cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -145,7 +144,6 @@ const T_RATE: usize = 6;
 const MASS_RATE: usize = 9;
 const K2: usize = 10;
 const B: usize = 16;
-use crate::nodes::AREA_K;
 
 fn sym_matrix(s: &[f64]) -> Mat3 {
     Mat3::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5])
@@ -194,7 +192,7 @@ impl<I: Chunked<K>, const K: usize> crate::simd::NodeWork for RuleNodes<'_, I, K
 struct CellScratch {
     features: Vec<DensityFeature>,
     triangles: Vec<[Vec3; 3]>,
-    /// Scratch of [`polygon_triangles`](triangulation::polygon_triangles).
+    /// Scratch of the triangulation (`triangulation::polygon_triangles`).
     ring: Vec<u32>,
     /// Each triangle's extent and a-priori plan.
     plans: Vec<(f64, Plan)>,
@@ -234,8 +232,8 @@ pub fn integrate_frozen<F: FrozenDensity>(
     out
 }
 
-/// `work` with this thread's [`CellScratch`], borrowed in place (moving its eight lists
-/// out and back cost ~1 % of a 10,000-agent step), or with fresh buffers should it be in
+/// `work` with this thread's [`CellScratch`], borrowed in place (moving its lists out
+/// and back cost ~1 % of a 10,000-agent step), or with fresh buffers should it be in
 /// use already (a density whose sampling integrates a cell itself).
 fn with_scratch<R>(work: impl FnOnce(&mut CellScratch) -> R) -> R {
     SCRATCH.with(|s| match s.try_borrow_mut() {
@@ -391,9 +389,9 @@ fn integrate_with<F: FrozenDensity>(
             series_terms: f.series_terms,
             exact: f.parts.exact,
         };
-        let cell_part = CellPart { plain, m_hat, delta, radius: r, size };
+        let area = AreaResults { plain, m_hat, delta, radius: r, size };
         let blocks = (&mut dc_dp_self, &mut dc_dp_neighbours);
-        arcs::add_neighbour_blocks(cell, g, cell_part, cfg, arc_scratch, blocks);
+        arcs::add_neighbour_blocks(cell, g, area, cfg, arc_scratch, blocks);
     }
 
     let mass = m_hat * r2 * scale;

@@ -1,4 +1,5 @@
 use super::arcs::packed_arcs;
+use super::triangulation::MAX_TRIANGLE_EDGE;
 use super::*;
 use crate::density::Lanes;
 use crate::density::{DensityField, Hotspot};
@@ -396,7 +397,7 @@ fn arcs_in_lanes_give_the_bits_of_the_default_node_loops() {
     }
 }
 
-/// Arcs packed across chunks ([`PackedArcs`]) give each arc's own Gauss–Legendre 5
+/// Arcs packed across chunks ([`PackedArcs`](super::arcs::PackedArcs)) give each arc's own Gauss–Legendre 5
 /// sum (the same nodes and weights, summed in another order), whatever the number of
 /// arcs (their 5 nodes straddle the chunks of 8 differently).
 #[test]

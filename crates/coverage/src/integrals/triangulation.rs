@@ -1,8 +1,10 @@
 //! A cell cut into the spherical triangles the area rules integrate over.
 
-use super::MAX_TRIANGLE_EDGE;
 use crate::cell::GeodesicCell;
 use crate::geometry::Vec3;
+
+/// A cell's triangles are at most this long (radians): see [`cell_triangles`].
+pub(super) const MAX_TRIANGLE_EDGE: f64 = 1.0;
 
 /// A cell's triangles into `out`, for the quadrature (`reach`: its security angle): a
 /// cell within ½ `MAX_TRIANGLE_EDGE` of its site is cut into the n − 2 triangles of its
@@ -58,12 +60,12 @@ pub(super) fn site_fan(cell: &GeodesicCell, reach: f64, out: &mut Vec<[Vec3; 3]>
 
 /// Whether [`cell_triangles`] cuts a cell of security angle `reach` into the n − 2
 /// triangles of its vertices (else into its split fan).
-pub(super) fn cut_by_vertices(cell: &GeodesicCell, reach: f64) -> bool {
+fn cut_by_vertices(cell: &GeodesicCell, reach: f64) -> bool {
     reach <= 0.5 * MAX_TRIANGLE_EDGE && cell.vertices().len() >= 3
 }
 
 /// The fan (site, v_k, v_k+1) of a cell.
-pub(super) fn fan(cell: &GeodesicCell) -> impl Iterator<Item = [Vec3; 3]> + '_ {
+fn fan(cell: &GeodesicCell) -> impl Iterator<Item = [Vec3; 3]> + '_ {
     let (site, verts) = (*cell.site(), cell.vertices());
     (0..verts.len()).map(move |k| [site, verts[k], verts[(k + 1) % verts.len()]])
 }
@@ -73,7 +75,7 @@ pub(super) fn fan(cell: &GeodesicCell) -> impl Iterator<Item = [Vec3; 3]> + '_ {
 /// the polygon of the vertices they keep, until one triangle (or none) is left. A
 /// hexagon gives three ears and the triangle of every other vertex, not the slivers of
 /// a fan from one vertex. `ring` is scratch.
-pub(super) fn polygon_triangles(verts: &[Vec3], ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
+fn polygon_triangles(verts: &[Vec3], ring: &mut Vec<u32>, out: &mut Vec<[Vec3; 3]>) {
     debug_assert!(verts.len() >= 3);
     ring.clear();
     ring.extend(0..verts.len() as u32);
