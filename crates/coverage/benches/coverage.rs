@@ -122,25 +122,29 @@ fn report_accuracy() {
         }
     }
     for (name, density) in [("smooth σ=2.2", smooth()), ("sharp σ=0.3", sharp())] {
-        for (n, rel_tol) in [(30usize, 1e-8), (1000, 1e-8), (30, 1e-6), (1000, 1e-6)] {
+        for n in [30usize, 1000, 10000] {
             let xs = swarm(n);
-            let mut a = SwarmEvaluator::new(QuadratureConfig { rel_tol, ..Default::default() });
-            let mut b = SwarmEvaluator::new(fine);
-            let ea = a.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
-            let eb = b.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
-            let (mut worst, mut sum) = (0.0f64, 0.0);
-            for ((ca, cb), cell) in ea.integrals.iter().zip(&eb.integrals).zip(&ea.cells) {
-                let e = (ca.centroid - cb.centroid).norm() / (cell.security_angle() * d.radius);
-                worst = worst.max(e);
-                sum += e;
+            let eb = SwarmEvaluator::new(fine)
+                .evaluate(&d, &xs, &density, 0.5, Derivatives::Full)
+                .unwrap();
+            for rel_tol in [1e-8, 1e-6] {
+                let mut a = SwarmEvaluator::new(QuadratureConfig { rel_tol, ..Default::default() });
+                let ea = a.evaluate(&d, &xs, &density, 0.5, Derivatives::Full).unwrap();
+                let (mut worst, mut sum) = (0.0f64, 0.0);
+                for ((ca, cb), cell) in ea.integrals.iter().zip(&eb.integrals).zip(&ea.cells) {
+                    let size = cell.security_angle() * d.radius;
+                    let e = (ca.centroid - cb.centroid).norm() / size;
+                    worst = worst.max(e);
+                    sum += e;
+                }
+                let tris: u32 = ea.integrals.iter().map(|c| c.triangles).sum();
+                println!(
+                    "accuracy {name:<13} N={n:<5} rel-tol {rel_tol:.0e}: centroid error / cell \
+                     size: max {worst:.1e}, mean {:.1e}; {:.1} triangles per cell",
+                    sum / n as f64,
+                    tris as f64 / n as f64
+                );
             }
-            let tris: u32 = ea.integrals.iter().map(|c| c.triangles).sum();
-            println!(
-                "accuracy {name:<13} N={n:<5} rel-tol {rel_tol:.0e}: centroid error / cell size: \
-                 max {worst:.1e}, mean {:.1e}; {:.1} triangles per cell",
-                sum / n as f64,
-                tris as f64 / n as f64
-            );
         }
     }
 }
