@@ -27,7 +27,8 @@ pub(super) struct AreaIntegrand<'a, F> {
     /// Tolerance of the a-priori rule choice ([`crate::quadrature::TrustedRule`]);
     /// `None` (reference runs below 1e-11) always uses the pair and its error estimate.
     pub(super) trust_tol: Option<f64>,
-    /// Terms of the kernel series for this cell ([`Kernel::terms_for`](crate::geometry::Kernel::terms_for)).
+    /// Terms of the kernel series for this cell
+    /// ([`Kernel::terms_for`](crate::geometry::Kernel::terms_for)).
     pub(super) series_terms: usize,
     /// The density's floor, scaled as φ is (0 without one).
     pub(super) floor: f64,

@@ -163,9 +163,9 @@ fn lane_weights(weights: &[f64]) -> [f64; nodes::CHUNK] {
     out
 }
 
-/// [`Integrand::accumulate_nodes`](crate::quadrature::Integrand::accumulate_nodes) of the area and arc integrands, in the chunks of
-/// [`crate::nodes`]; `#[inline(always)]`, so that [`RuleNodes`] compiles it into
-/// [`crate::simd::vectorized`]'s AVX2 function.
+/// [`Integrand::accumulate_nodes`](crate::quadrature::Integrand::accumulate_nodes) of
+/// the area and arc integrands, in the chunks of [`crate::nodes`]; `#[inline(always)]`,
+/// so that [`RuleNodes`] compiles it into [`crate::simd::vectorized`]'s AVX2 function.
 trait Chunked<const K: usize> {
     fn accumulate_chunks(&self, us: &[Vec3], weights: &[f64], acc: &mut [f64; K]);
 }

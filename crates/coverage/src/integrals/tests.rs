@@ -397,9 +397,9 @@ fn arcs_in_lanes_give_the_bits_of_the_default_node_loops() {
     }
 }
 
-/// Arcs packed across chunks ([`PackedArcs`](super::arcs::PackedArcs)) give each arc's own Gauss–Legendre 5
-/// sum (the same nodes and weights, summed in another order), whatever the number of
-/// arcs (their 5 nodes straddle the chunks of 8 differently).
+/// Arcs packed across chunks ([`PackedArcs`](super::arcs::PackedArcs)) give each arc's
+/// own Gauss–Legendre 5 sum (the same nodes and weights, summed in another order),
+/// whatever the number of arcs (their 5 nodes straddle the chunks of 8 differently).
 #[test]
 fn packed_arcs_give_each_arcs_own_sum() {
     let field = DensityField {

@@ -41,13 +41,26 @@ impl Plan {
         arc: bool,
     ) -> Plan {
         let smoothness = Smoothness::of(features, points, size);
-        let trusted_triangle = |t| TrustedRule::for_region(&smoothness, t);
-        let rule = if arc { None } else { trust_tol.and_then(trusted_triangle) };
+        if !arc {
+            return Plan::of_triangle(&smoothness, trust_tol);
+        }
         Plan {
             must_split: smoothness.unresolved,
+            rule: None,
+            arc: trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
+            top: false,
+        }
+    }
+
+    /// The plan of a triangle of model `s` at tolerance `trust_tol`: the one place both
+    /// [`Plan::a_priori`] and [`Plan::a_priori_triangles`] make it.
+    fn of_triangle(s: &Smoothness, trust_tol: Option<f64>) -> Plan {
+        let rule = trust_tol.and_then(|t| TrustedRule::for_region(s, t));
+        Plan {
+            must_split: s.unresolved,
             rule,
-            arc: arc && trust_tol.is_some_and(|t| trusted_arc(&smoothness, t)),
-            top: !arc && rule.is_none() && trust_tol.is_some_and(|t| top_trusted(&smoothness, t)),
+            arc: false,
+            top: rule.is_none() && trust_tol.is_some_and(|t| top_trusted(s, t)),
         }
     }
 
@@ -62,13 +75,7 @@ impl Plan {
     ) {
         let smoothness = Smoothness::of_triangles(features, tris, sizes);
         for (plan, s) in plans.iter_mut().zip(&smoothness).take(tris.len()) {
-            let rule = trust_tol.and_then(|t| TrustedRule::for_region(s, t));
-            *plan = Plan {
-                must_split: s.unresolved,
-                rule,
-                arc: false,
-                top: rule.is_none() && trust_tol.is_some_and(|t| top_trusted(s, t)),
-            };
+            *plan = Plan::of_triangle(s, trust_tol);
         }
     }
 }
